@@ -1,0 +1,176 @@
+"""The 16 working conditions and their fault parameters (the seed's X, Eq. 26).
+
+Each condition names the fault parameters it sets and a severity range from mild (severity 0)
+to severe (severity 1). The ranges are engineering judgement (physics.md section 3 suggested
+starting points), tuned so the simulated cards show the shapes of physics.md section 5:
+
+===========================  ==================================================  =============
+condition                    fault parameter (FaultParameters field)             mild -> severe
+===========================  ==================================================  =============
+gas_influence                free-gas volume fraction at the intake              0.1 -> 0.5
+gas_lock                     free-gas fraction of the chamber; clearance margin  0.7 -> 0.95
+insufficient_liquid          fillage = 1 - void fraction at a low intake press.  0.85 -> 0.3
+standing_valve_leak          SV leak: leaked volume / plunger displacement       0.05 -> 0.4
+standing_valve_failure       SV leak so large the TV never opens                 20 -> 100
+traveling_valve_leak         TV leak: leaked volume / plunger displacement       0.05 -> 0.4
+traveling_valve_failure      TV leak so large the SV never opens                 20 -> 100
+top_pump_bump                overtravel past the top stop [m]                    0.05 -> 0.4
+bottom_pump_bump             overtravel past the bottom stop [m]                 0.05 -> 0.4
+pump_sticking                sticking point / free plunger stroke                0.02 -> 0.3
+rod_parting                  depth of the break / string length                  0.95 -> 0.1
+tubing_leak                  hole depth / pump depth; share of lift lost         0.1 -> 0.95;
+                                                                                 0.3 -> 1
+plunger_out_of_barrel        S_ob / free plunger stroke                          0.95 -> 0.7
+heavy_oil                    liquid viscosity [Pa s]                             0.1 -> 5
+sand_production              impulse amplitude / Fo; impulses per stroke         0.02 -> 0.15;
+                                                                                 3 -> 20
+===========================  ==================================================  =============
+
+Sticking is limited to the lower 30 % of the plunger's stroke: stuck higher, the string would go
+into compression on the downstroke, which a polished rod cannot carry. Bumping overtravel is
+wider than physics.md's starting range (0.05 -> 0.4 m instead of 0.01 -> 0.1 m): on a slow, long
+string a 1 cm tag is invisible at the surface (the string stretches metres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A working condition. ``id`` is the API value; ``number`` the seed's order (1-16);
+    ``ranges`` maps FaultParameters fields to (mild, severe); ``fixed`` sets fields regardless of
+    severity; ``produces`` is False where the seed's Eq. 29 makes the surface rate zero."""
+
+    number: int
+    id: str
+    name: str
+    ranges: dict[str, tuple[float, float]]
+    fixed: dict[str, float]
+    produces: bool = True
+
+
+CONDITIONS: tuple[Condition, ...] = (
+    Condition(1, "normal", "normal", {}, {}),
+    Condition(2, "gas_influence", "gas influence", {"gas_fraction": (0.1, 0.5)}, {}),
+    Condition(3, "gas_lock", "gas lock", {"gas_fraction": (0.7, 0.95)}, {"gas_lock_margin": 1.3}, produces=False),
+    Condition(4, "insufficient_liquid", "insufficient liquid supply (fluid pound)",
+              {"gas_fraction": (0.15, 0.7)}, {"intake_pressure_scale": 0.0}),
+    Condition(5, "standing_valve_leak", "SVL", {"sv_leak": (0.05, 0.4)}, {}),
+    Condition(6, "standing_valve_failure", "SVF", {"sv_leak": (20.0, 100.0)}, {}, produces=False),
+    Condition(7, "traveling_valve_leak", "TVL", {"tv_leak": (0.05, 0.4)}, {}),
+    Condition(8, "traveling_valve_failure", "TVF", {"tv_leak": (20.0, 100.0)}, {}, produces=False),
+    Condition(9, "top_pump_bump", "TPB", {"top_overtravel": (0.05, 0.4)}, {}),
+    Condition(10, "bottom_pump_bump", "BPB", {"bottom_overtravel": (0.05, 0.4)}, {}),
+    Condition(11, "pump_sticking", "pump sticking", {"stick_fraction": (0.02, 0.3)}, {}, produces=False),
+    Condition(12, "rod_parting", "rod parting", {"parting_fraction": (0.95, 0.1)}, {}, produces=False),
+    Condition(13, "tubing_leak", "tubing leakage",
+              {"tubing_leak_depth": (0.1, 0.95), "tubing_leak_share": (0.3, 1.0)}, {}, produces=False),
+    Condition(14, "plunger_out_of_barrel", "POB", {"out_of_barrel_fraction": (0.95, 0.7)}, {}),
+    Condition(15, "heavy_oil", "heavy oil effect", {"viscosity": (0.1, 5.0)}, {}),
+    Condition(16, "sand_production", "sand production",
+              {"sand_amplitude": (0.02, 0.15), "sand_count": (3, 20)}, {}),
+)
+
+CONDITION_IDS: tuple[str, ...] = tuple(c.id for c in CONDITIONS)
+BY_ID: dict[str, Condition] = {c.id: c for c in CONDITIONS}
+
+
+def condition(condition_id: str) -> Condition:
+    """The condition with this id; ``KeyError`` naming the known ids otherwise."""
+    try:
+        return BY_ID[condition_id]
+    except KeyError:
+        raise KeyError(f"unknown condition {condition_id!r} (known: {', '.join(CONDITION_IDS)})") from None
+
+
+@dataclass(frozen=True)
+class FaultParameters:
+    """Fault parameters of a batch of cards, one array of shape (B,) per field (seed Eq. 26).
+
+    NaN marks an inactive position-type parameter. Fields:
+    ``gas_fraction`` free-gas volume fraction of the fluid entering through the SV [-];
+    ``gas_lock_margin`` clearance volume as a multiple of the volume that just keeps both valves
+    shut with the chamber's gas (>= 1 locks; NaN: the pump's own spacing) [-];
+    ``intake_pressure_scale`` pump intake pressure as (p_s - p_casing) scale, 1 = the well's [-];
+    ``sv_leak``, ``tv_leak`` leaked volume per stroke at full differential / swept volume [-];
+    ``top_overtravel``, ``bottom_overtravel`` plunger travel past the stop [m] (0: no stop);
+    ``stick_fraction`` sticking point / free plunger stroke above its bottom [-];
+    ``parting_fraction`` depth of the break / string length [-];
+    ``tubing_leak_depth`` hole depth / pump depth [-]; ``tubing_leak_share`` share of the lift
+    pressure lost at the hole [-]; ``out_of_barrel_fraction`` S_ob / free plunger stroke [-];
+    ``viscosity`` liquid viscosity [Pa s] (NaN: the well's); ``sand_amplitude`` impulse amplitude
+    / Fo [-]; ``sand_count`` impulses per stroke [-]; ``sand_seed`` random seed of the impulses.
+    """
+
+    gas_fraction: np.ndarray
+    gas_lock_margin: np.ndarray
+    intake_pressure_scale: np.ndarray
+    sv_leak: np.ndarray
+    tv_leak: np.ndarray
+    top_overtravel: np.ndarray
+    bottom_overtravel: np.ndarray
+    stick_fraction: np.ndarray
+    parting_fraction: np.ndarray
+    tubing_leak_depth: np.ndarray
+    tubing_leak_share: np.ndarray
+    out_of_barrel_fraction: np.ndarray
+    viscosity: np.ndarray
+    sand_amplitude: np.ndarray
+    sand_count: np.ndarray
+    sand_seed: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.gas_fraction.shape[0])
+
+    @classmethod
+    def none(cls, size: int) -> "FaultParameters":
+        """A batch of ``size`` fault-free (normal) cards."""
+        defaults = {f.name: np.full(size, FAULT_DEFAULTS[f.name], dtype=float) for f in fields(cls)}
+        return cls(**defaults)
+
+    def subset(self, index: np.ndarray) -> "FaultParameters":
+        return FaultParameters(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+
+FAULT_DEFAULTS: dict[str, float] = {
+    "gas_fraction": 0.0, "gas_lock_margin": np.nan, "intake_pressure_scale": 1.0,
+    "sv_leak": 0.0, "tv_leak": 0.0, "top_overtravel": 0.0, "bottom_overtravel": 0.0,
+    "stick_fraction": np.nan, "parting_fraction": np.nan, "tubing_leak_depth": 0.0,
+    "tubing_leak_share": 0.0, "out_of_barrel_fraction": np.nan, "viscosity": np.nan,
+    "sand_amplitude": 0.0, "sand_count": 0.0, "sand_seed": 0.0,
+}
+
+
+def fault_parameters(
+    condition_ids: Sequence[str],
+    severity: np.ndarray | float | None = None,
+    rng: np.random.Generator | None = None,
+) -> FaultParameters:
+    """Fault parameters for one card per entry of ``condition_ids``.
+
+    ``severity`` in [0, 1] interpolates each range from mild to severe; None draws it uniformly
+    from ``rng``. Sand impulses take their seed from ``rng``.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    n = len(condition_ids)
+    if severity is None:
+        severity = rng.uniform(0.0, 1.0, n)
+    severity = np.broadcast_to(np.asarray(severity, dtype=float), (n,))
+    if np.any((severity < 0) | (severity > 1)) or not np.all(np.isfinite(severity)):
+        raise ValueError("severity: must lie in [0, 1]")
+    values = {name: np.full(n, default, dtype=float) for name, default in FAULT_DEFAULTS.items()}
+    values["sand_seed"] = rng.integers(0, 2**31 - 1, n).astype(float)
+    for i, cid in enumerate(condition_ids):
+        c = condition(cid)
+        for name, (mild, severe) in c.ranges.items():
+            values[name][i] = mild + (severe - mild) * severity[i]
+        for name, value in c.fixed.items():
+            values[name][i] = value
+    values["sand_count"] = np.round(values["sand_count"])
+    return FaultParameters(**values)

@@ -1,0 +1,604 @@
+"""Batched finite-difference model of the rod string and pump (seed section 2).
+
+The rod string obeys the damped wave equation in effective-force form (seed Eq. 1; Gibbs 1963,
+SPE-588-PA; Everitt & Jennings 1992, SPE-18189-PA)::
+
+    rho A u_tt = d/dx(E A u_x) + (rho - rho_f) A g - c rho A u_t
+
+with x and u measured downwards from the polished rod. It is discretised on a lumped-mass grid
+(segment tension ``EA (u_{i+1} - u_i) / dx``, node mass and buoyant weight half of each
+neighbouring segment), explicit central differences in time, damping at the central velocity.
+Each taper gets its own dx so that it runs near CFL 1 (``a dt / dx <= 1``).
+
+Surface boundary: the polished rod follows the unit's motion (seed Eq. 4). Pump boundary: the
+plunger force is ``F_p = (p_d - p_c) A_p`` with the chamber pressure p_c from the chamber's fluid
+state (seed Eqs. 8-19): liquid bulk modulus, free gas polytropic ``p V_g^kappa = const`` (Eq. 12),
+valve leaks (Eq. 18, exponent 1), and the valves as bounds ``p_s <= p_c <= p_d`` (Eqs. 9, 11).
+The pump node is solved implicitly: with the chamber compliance linearised over one step the
+plunger force is a monotone piecewise-linear function of the new plunger position, solved in
+closed form (3 cases) with no iteration. Faults (seed section 2.2) enter as: gas fraction of the
+intake (gas influence, gas lock, fluid pound at a low intake pressure), leak coefficients (SV/TV
+leak and failure; plunger out of barrel as a huge TV leak above S_ob, Eq. 17), one-sided stops
+(pump bumping, Eqs. 20-21), a fixed plunger (sticking, Eq. 24), a free end at the break (rod
+parting, Eq. 25), a reduced discharge pressure (tubing leak, Eq. 23), viscosity in the damping
+(heavy oil, Eq. 2) and half-sine impulses on the plunger (sand, Eq. 22).
+
+All cards of a batch share the grid topology and the number of time steps per stroke; each
+card has its own dt, lengths, masses and pump state, so the whole batch advances with one set of
+array operations per step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .conditions import FaultParameters
+from .kinematics import measured_position, polished_rod_position
+from .wells import GRAVITY, Well
+
+POLYTROPIC_EXPONENT = 1.2  # kappa of seed Eq. 12 (between isothermal 1.0 and adiabatic 1.3)
+MINIMUM_GAS_PRESSURE = 1e4  # [Pa] floor for gas-law divisions (vapour pressure order)
+OUT_OF_BARREL_LEAK = 10.0  # leak ratio per unit of (l_p / seal length - 1) out of the barrel (Eq. 16-17)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Per-card multiplicative factors on the well's operating point, arrays of shape (B,).
+
+    ``speed`` strokes per minute, ``stroke`` polished-rod stroke, ``submergence`` intake pressure
+    above casing pressure, ``fluid_density``, ``damping`` the dimensionless nu, ``pump_depth``
+    (all taper lengths scale with it). 1 = the well as described.
+    """
+
+    speed: np.ndarray
+    stroke: np.ndarray
+    submergence: np.ndarray
+    fluid_density: np.ndarray
+    damping: np.ndarray
+    pump_depth: np.ndarray
+
+    @classmethod
+    def none(cls, size: int) -> "Perturbation":
+        return cls(**{f.name: np.ones(size) for f in fields(cls)})
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Cards and pump performance at periodic steady state; arrays have the batch axis first.
+
+    ``time`` [s] (B, points) equal time steps over one stroke from bottom dead centre;
+    ``position`` [m] polished rod above the bottom of its stroke; ``load`` [N] polished-rod load;
+    ``pump_position`` [m] plunger relative to the barrel above its lowest point; ``pump_load`` [N]
+    downward force of the pump on the string's bottom (F_p = (p_d - p_c) A_p, 0 to Fo on a
+    normal card, plus stop reactions and sand impulses); ``polished_rod_load_max``/``min`` [N]
+    peak and minimum load over every time step of the stroke (PPRL, MPRL); ``plunger_stroke`` [m] gross plunger stroke;
+    ``volume_per_stroke`` [m3] liquid passed by the TV per stroke, net of TV leak back;
+    ``liquid_rate`` [m3/d] Eq. 29; ``fillage`` [-] liquid taken in / (A_p plunger stroke);
+    ``valve_positions`` [m] polished-rod position where each valve event happens (NaN if never),
+    keys sv_open, sv_close, tv_open, tv_close; ``static_load_max``/``min`` [N] F_smax and F_smin;
+    ``fluid_load`` [N] Fo; ``strokes`` strokes simulated; ``stroke_change`` [-] last
+    stroke-to-stroke max change of the load / buoyant rod weight; ``converged`` bool;
+    ``energy`` [J] per stroke when requested: polished_rod, pump, damping.
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    load: np.ndarray
+    pump_position: np.ndarray
+    pump_load: np.ndarray
+    polished_rod_load_max: np.ndarray
+    polished_rod_load_min: np.ndarray
+    plunger_stroke: np.ndarray
+    volume_per_stroke: np.ndarray
+    liquid_rate: np.ndarray
+    fillage: np.ndarray
+    valve_positions: dict[str, np.ndarray]
+    static_load_max: np.ndarray
+    static_load_min: np.ndarray
+    fluid_load: np.ndarray
+    buoyant_rod_weight: np.ndarray
+    strokes: np.ndarray
+    stroke_change: np.ndarray
+    converged: np.ndarray
+    nodes: int
+    steps_per_stroke: int
+    energy: dict[str, np.ndarray] | None = None
+
+
+def taper_nodes(well: Well, nodes: int) -> np.ndarray:
+    """Segments per taper so that each taper's wave travel time is split evenly and the total is
+    about ``nodes`` (at least 2 per taper); equal travel time per segment keeps every taper near
+    CFL 1 at a shared dt."""
+    travel = np.array([t.length / t.wave_speed for t in well.rods])
+    return np.maximum(2, np.round(nodes * travel / travel.sum())).astype(int)
+
+
+def viscous_damping_coefficient(viscosity, rod_area, tubing_area):
+    """Viscous friction per unit length and velocity c_rf [N s/m2] of a rod moving in the
+    tubing's liquid (seed Eq. 2, with xi_v = 0: the liquid column taken at rest).
+
+    ``viscosity`` [Pa s], ``rod_area`` and ``tubing_area`` (tubing inner area) [m2].
+    """
+    m = tubing_area / rod_area
+    return np.pi * viscosity * (m - 1) / (0.5 * (m + 1) * np.log(m) - (m - 1))
+
+
+def _sand_force_table(amplitude, count, seed, fluid_load, steps):
+    """Half-sine impulses on the plunger over one stroke (seed Eq. 22), [N] of shape (steps, n):
+    n_r impulses at random start phases, random amplitude and sign, each lasting a random share of
+    the gap to the next; the same schedule repeats every stroke so a steady state exists."""
+    table = np.zeros((steps, amplitude.size))
+    phase = np.arange(steps) / steps
+    for j in range(amplitude.size):
+        rng = np.random.default_rng(int(seed[j]))
+        n = int(count[j])
+        starts = np.sort(rng.uniform(0, 1, n))
+        gaps = np.diff(np.append(starts, starts[0] + 1))
+        durations = gaps * rng.uniform(0.05, 0.3, n)
+        size = amplitude[j] * fluid_load[j] * rng.uniform(0.3, 1.0, n) * np.sign(rng.uniform(-1, 1, n))
+        for t0, d, f in zip(starts, durations, size):
+            local = (phase - t0) % 1.0
+            hit = local < d
+            table[hit, j] += f * np.sin(np.pi * local[hit] / d)
+    return table
+
+
+def simulate(
+    well: Well,
+    faults: FaultParameters,
+    perturbation: Perturbation | None = None,
+    *,
+    nodes: int = 16,
+    points: int = 200,
+    min_strokes: int = 2,
+    max_strokes: int = 8,
+    tolerance: float = 0.005,
+    surface_trace: np.ndarray | None = None,
+    track_energy: bool = False,
+) -> SimulationResult:
+    """Simulate one card per entry of ``faults`` for ``well`` to periodic steady state.
+
+    ``perturbation`` gives each card its own operating point (default: the well as is).
+    ``nodes`` [-] target number of rod segments; ``points`` [-] samples per returned card;
+    strokes run until the load curve changes by less than ``tolerance`` times the buoyant rod
+    weight between consecutive strokes (at least ``min_strokes``, at most ``max_strokes``).
+    ``surface_trace`` [m]: a measured polished-rod position trace over one stroke at equal time
+    steps, used instead of the unit's kinematics (scaled by the stroke perturbation).
+    """
+    B = faults.size
+    pert = perturbation if perturbation is not None else Perturbation.none(B)
+    f = faults
+
+    # ---- per-card operating point -------------------------------------------------------
+    period = well.period / pert.speed  # [s]
+    stroke = well.stroke_length * pert.stroke  # [m]
+    rho_f = well.fluid.density * pert.fluid_density  # [kg/m3]
+    depth = well.pump.depth * pert.pump_depth  # [m]
+    A_p = well.pump.plunger_area
+    p_d_full = well.tubing_head_pressure + rho_f * GRAVITY * depth
+    p_s = well.casing_pressure + (well.pump_intake_pressure - well.casing_pressure) * pert.submergence * np.where(
+        np.isnan(f.intake_pressure_scale), 1.0, f.intake_pressure_scale
+    )
+    p_s = np.minimum(p_s, 0.9 * p_d_full)
+    fluid_load = A_p * (p_d_full - p_s)
+    # Tubing leak (seed Eq. 23): the tubing at the hole equalises with the annulus; the hole
+    # above the fluid level costs rho g L_tl plus the tubing-head/casing difference.
+    hole = f.tubing_leak_depth * depth
+    fluid_level_depth = depth - (p_s - well.casing_pressure) / (rho_f * GRAVITY)
+    lift_lost = (well.tubing_head_pressure - well.casing_pressure) + rho_f * GRAVITY * (
+        hole - np.maximum(0.0, hole - fluid_level_depth)
+    )
+    p_d = p_d_full - f.tubing_leak_share * np.clip(lift_lost, 0.0, None)
+    p_d = np.maximum(p_d, p_s)
+
+    # ---- grid -------------------------------------------------------------------------
+    n_taper = taper_nodes(well, nodes)
+    M = int(n_taper.sum())
+    seg_taper = np.repeat(np.arange(len(well.rods)), n_taper)
+    E = np.array([t.youngs_modulus for t in well.rods])[seg_taper][:, None]
+    rho = np.array([t.density for t in well.rods])[seg_taper][:, None]
+    area = np.array([t.area for t in well.rods])[seg_taper][:, None]
+    length = np.array([t.length for t in well.rods])[seg_taper][:, None]
+    dx = length / n_taper[seg_taper][:, None] * pert.pump_depth[None, :]  # (M, B)
+    wave_speed = np.sqrt(E / rho)
+    min_step = np.min(dx / wave_speed, axis=0)  # CFL-limited dt per card
+    steps = int(math.ceil(np.max(period / min_step)))
+    dt = period / steps  # (B,)
+
+    # Damping: dimensionless nu (c = nu pi a / 2L, a the travel-time average wave speed) plus the
+    # liquid's viscous friction (seed Eq. 2) per segment.
+    travel = np.sum(dx / wave_speed, axis=0)
+    c_nu = well.damping * pert.damping * np.pi * (depth / travel) / (2 * depth)
+    viscosity = np.where(np.isnan(f.viscosity), well.fluid.viscosity, f.viscosity)
+    tubing_area = np.pi * well.tubing.inner_diameter**2 / 4
+    c_seg = c_nu[None, :] + viscous_damping_coefficient(viscosity[None, :], area, tubing_area) / (rho * area)
+
+    # Rod parting: segments below the break carry nothing (seed Eq. 25: free end at L_rp).
+    seg_top = np.cumsum(dx, axis=0) - dx  # depth of each segment's top [m]
+    parted = ~np.isnan(f.parting_fraction)
+    active = ~(parted[None, :] & (seg_top >= np.nan_to_num(f.parting_fraction)[None, :] * depth[None, :] - 1e-9))
+    active[0, :] = True
+    seg_mass = np.where(active, rho * area * dx, 0.0)
+    seg_weight = np.where(active, (rho - rho_f[None, :]) * area * GRAVITY * dx, 0.0)
+    k_seg = np.where(active, E * area / dx, 0.0)
+    node_mass = np.zeros((M + 1, B))
+    node_mass[:-1] += 0.5 * seg_mass
+    node_mass[1:] += 0.5 * seg_mass
+    node_weight = np.zeros((M + 1, B))
+    node_weight[:-1] += 0.5 * seg_weight
+    node_weight[1:] += 0.5 * seg_weight
+    damp_mass = np.zeros((M + 1, B))
+    damp_mass[:-1] += 0.5 * seg_mass * c_seg
+    damp_mass[1:] += 0.5 * seg_mass * c_seg
+    with np.errstate(invalid="ignore", divide="ignore"):
+        node_c = np.where(node_mass > 0, damp_mass / node_mass, 0.0)
+        gamma = node_c * dt[None, :] / 2
+        D1 = (1 - gamma) / (1 + gamma)
+        D2 = np.where(node_mass > 0, dt[None, :] ** 2 / (node_mass * (1 + gamma)), 0.0)
+    G = D2 * node_weight
+    buoyant_weight = seg_weight.sum(axis=0)
+    full_weight = np.sum((rho - rho_f[None, :]) * area * GRAVITY * dx, axis=0)
+
+    # ---- surface motion, one stroke (u0 = -position, downward coordinate) -------------------
+    tau = np.arange(steps + 2) / steps
+    if surface_trace is not None:
+        trace = measured_position(tau, surface_trace)
+        base = trace / max(np.ptp(trace), 1e-12)
+        position_steps = base[:, None] * stroke[None, :]
+    else:
+        position_steps = polished_rod_position(well.unit, stroke[None, :], tau[:, None])
+    u0 = -position_steps  # (steps+2, B)
+    u0_km1 = np.concatenate([u0[steps - 1 : steps], u0[: steps]], axis=0)  # k-1 for k = 0..steps
+    u0_k = u0[: steps + 1]
+    u0_kp1 = u0[1 : steps + 2]
+    accel0 = (u0_kp1 - 2 * u0_k + u0_km1) / dt**2
+    vel0 = (u0_kp1 - u0_km1) / (2 * dt)
+    load_correction = node_weight[0] - node_mass[0] * (accel0 + node_c[0] * vel0)  # (steps+1, B)
+
+    # ---- static hanging state at bottom dead centre, pump load zero (seed Eq. 10) ---------
+    below = np.cumsum(node_weight[::-1], axis=0)[::-1]  # weight of node i and below
+    seg_tension = below[1:]  # tension in segment j carries nodes j+1..M
+    with np.errstate(invalid="ignore", divide="ignore"):
+        stretch = np.where(k_seg > 0, seg_tension / k_seg, 0.0)
+    u = np.zeros((M + 1, B))
+    u[1:] = np.cumsum(stretch, axis=0)
+    u[0] = u0[0]
+    u[1:] += u0[0]
+    w = np.zeros((M + 1, B))  # u^n - u^{n-1}
+
+    # ---- pump state -------------------------------------------------------------------
+    kappa = POLYTROPIC_EXPONENT
+    K_liquid = well.fluid.bulk_modulus
+    swept = A_p * stroke
+    clearance_volume = np.full(B, A_p * well.pump.spacing)  # chamber volume at z = 0 [m3]
+    phi = f.gas_fraction
+    p = p_d.copy()  # chamber pressure at BDC (seed Eq. 10)
+    locked = ~np.isnan(f.gas_lock_margin)
+    if np.any(locked):
+        # Gas lock: the chamber's gas alone keeps p_s < p_c < p_d over the whole stroke:
+        # V_g0 > V_sw r / (1 - r), r = (p_s / p_d)^(1/kappa); the clearance is sized with a margin
+        # and the pressure starts in the middle (log scale) of the range it will sweep.
+        r = (np.maximum(p_s, MINIMUM_GAS_PRESSURE) / p_d) ** (1 / kappa)
+        gas0 = np.nan_to_num(f.gas_lock_margin) * swept * r / (1 - r)
+        clearance_volume = np.where(locked, gas0 / np.maximum(phi, 0.05), clearance_volume)
+        sweep = ((gas0 + swept) / np.where(locked, gas0, 1.0)) ** kappa
+        p = np.where(locked, np.sqrt(p_d * np.maximum(p_s, MINIMUM_GAS_PRESSURE) * sweep), p)
+    Vg = np.where(locked, phi * clearance_volume, 0.0)  # free gas in the chamber [m3]
+    VL = clearance_volume - Vg  # liquid in the chamber [m3]
+    tubing_compliance = (
+        0.0 if well.tubing.anchored else A_p**2 * depth / (well.tubing.youngs_modulus * well.tubing.metal_area)
+    )
+    # Leak coefficients [m3/(s Pa)]: the leak ratio times the swept volume over a half stroke at
+    # p_d - p_s (seed Eq. 18 with exponent 1).
+    leak_scale = swept / ((p_d - p_s) * period / 2)
+    zeta_t = f.tv_leak * leak_scale
+    zeta_s = f.sv_leak * leak_scale
+    chamber = _Chamber(
+        p_d=p_d, p_s=p_s, plunger_area=A_p, bulk_modulus=K_liquid, kappa=kappa,
+        tubing_compliance=tubing_compliance, clearance_volume=clearance_volume, gas_fraction=phi,
+        zeta_t=zeta_t, zeta_s=zeta_s, zeta_out=OUT_OF_BARREL_LEAK * leak_scale,
+        plunger_length=well.pump.plunger_length, dt=dt,
+    )
+    has_gas = bool(np.any(phi > 0) or np.any(Vg > 0))
+    unanchored = not well.tubing.anchored
+    # Liquid-only chamber compliance (V_d + A_p z) / K + tubing, as c0 + c1 z.
+    liquid_c0 = clearance_volume / K_liquid + tubing_compliance
+    liquid_c1 = A_p / K_liquid
+    has_leak = bool(np.any(zeta_t > 0) or np.any(zeta_s > 0))
+    out_of_barrel = ~np.isnan(f.out_of_barrel_fraction)
+    top_stop = f.top_overtravel > 0
+    bottom_stop = f.bottom_overtravel > 0
+    sticking = ~np.isnan(f.stick_fraction)
+    position_fault_card = out_of_barrel | top_stop | bottom_stop | sticking
+    has_position_faults = bool(np.any(position_fault_card))
+    z_top = np.full(B, np.inf)
+    z_bottom = np.full(B, -np.inf)
+    z_stick = np.full(B, np.nan)
+    stuck = np.zeros(B, dtype=bool)
+    u_stuck = np.zeros(B)
+    sand = np.flatnonzero(f.sand_amplitude > 0)
+    beta = D2[M]
+    sand_shift = None
+    if sand.size:
+        table = _sand_force_table(f.sand_amplitude[sand], f.sand_count[sand], f.sand_seed[sand], fluid_load[sand], steps)
+        sand_force = np.zeros((steps, B))
+        sand_force[:, sand] = table
+        sand_shift = sand_force * beta[None, :]  # displacement the impulse adds in one step [m]
+
+    uN0 = u[M].copy()
+    bA = beta * A_p
+    sv_shift = bA * (p_d - p_s)  # plunger displacement from the full fluid load in one step [m]
+    beta_safe = np.where(beta > 0, beta, np.inf)  # a parted string's frozen bottom takes no force
+
+    # ---- records of the current stroke (state after each step) ---------------------------
+    load_rec = np.empty((steps, B))
+    prev_load = np.full((steps, B), np.nan)
+    z_rec = np.empty((steps + 1, B))  # row 0: state at the stroke's start
+    p_rec = np.empty((steps + 1, B))
+    gas_rec = np.zeros((steps + 1, B))
+    liquid_rec = np.zeros((steps + 1, B))
+    reaction_rec = np.zeros((steps, B))
+    tension = np.zeros((M + 1, B))
+    force = np.empty((M, B))
+    strokes_done = np.zeros(B, dtype=int)
+    change = np.full(B, np.inf)
+    converged = np.zeros(B, dtype=bool)
+    energy_damp = np.zeros(B)
+    z = np.zeros(B)  # plunger height relative to the barrel [m], 0 at the initial BDC
+
+    for stroke_index in range(max_strokes):
+        energy_damp[:] = 0.0
+        z_rec[0], p_rec[0], gas_rec[0], liquid_rec[0] = z, p, Vg, VL
+        stops_active = has_position_faults and stroke_index > 0
+        for k in range(steps):
+            if track_energy:
+                w_prev = w.copy()
+            # Rod string: tension, nodal force, explicit update of nodes 1..M.
+            np.subtract(u[1:], u[:-1], out=tension[:M])
+            tension[:M] *= k_seg
+            np.add(tension[0], load_correction[k], out=load_rec[k])
+            np.subtract(tension[1:], tension[:-1], out=force)
+            force *= D2[1:]
+            force += G[1:]
+            w[1:] *= D1[1:]
+            w[1:] += force
+            # Pump node: implicit, closed form. Over one step the chamber pressure is linear in the
+            # new plunger position, p' = p_hat + s (u' - u), and u' = u_pred + beta A_p (p_d - p');
+            # solve the pair unclamped, clip p' to the valve bounds [p_s, p_d], and the same
+            # relation gives u' in all three valve states.
+            u_old = u[M].copy()
+            u_pred = u_old + w[M]
+            if sand_shift is not None:
+                u_pred += sand_shift[k]
+            C_fluid = chamber.compliance(z, p, Vg, VL) if has_gas else liquid_c0 + liquid_c1 * z
+            if has_leak or stops_active:
+                zeta_in = chamber.inflow_coefficient(z)
+                C_tot = C_fluid + dt * (zeta_in + zeta_s)
+                p_hat = (C_fluid * p + dt * (zeta_in * p_d + zeta_s * p_s)) / C_tot
+            else:
+                C_tot, p_hat = C_fluid, p
+            if has_gas:
+                # Fluid in excess of the chamber (linearisation drift) pushes the pressure up.
+                p_hat = p_hat + (Vg + VL - chamber.volume(z)) / C_tot
+            slope = A_p / C_tot
+            p_new = p_d - p_hat
+            p_new *= bA
+            p_new += w[M]
+            p_new *= slope
+            p_new /= 1.0 + bA * slope
+            p_new += p_hat
+            np.minimum(p_new, p_d, out=p_new)
+            np.maximum(p_new, p_s, out=p_new)
+            u_new = p_d - p_new
+            u_new *= bA
+            u_new += u_pred
+            if stops_active:
+                # One-sided stops (pump bumping, seed Eqs. 20-21) and the sticking plunger (Eq. 24)
+                # on the plunger's height relative to the barrel; the stop supplies the reaction.
+                shift = uN0 + chamber.barrel_shift(p)
+                z_free = shift - u_new
+                limit = np.where(z_free > z_top, shift - z_top, np.where(z_free < z_bottom, shift - z_bottom, np.nan))
+                crossing = sticking & ~stuck & ((z - z_stick) * (z_free - z_stick) <= 0)
+                stuck |= crossing
+                u_stuck = np.where(crossing, shift - z_stick, u_stuck)
+                limit = np.where(stuck, u_stuck, limit)
+                hit = ~np.isnan(limit)
+                if np.any(hit):
+                    u_new = np.where(hit, limit, u_new)
+                    # A stuck pump does no work: its chamber keeps its state.
+                    p_bound = np.clip(p_hat + slope * (u_new - u_old), p_s, p_d)
+                    p_new = np.where(stuck, p, np.where(hit, p_bound, p_new))
+                    # Reaction = total force on the plunger node minus the pressure force.
+                    total = (u_new - u_pred) / beta_safe
+                    reaction_rec[k] = np.where(hit, total - A_p * (p_d - p_new), 0.0)
+                else:
+                    reaction_rec[k] = 0.0
+            z_new = uN0 - u_new
+            if unanchored:
+                z_new += chamber.barrel_shift(p_new)
+            if has_gas:
+                Vg, VL = chamber.flows(z, z_new, p, p_new, Vg, VL)[:2]
+            p = p_new
+            z = z_new
+            np.subtract(u_new, u_old, out=w[M])
+            if track_energy:
+                # Damping loss at the central velocity (the prescribed top node included).
+                v_mid = (w_prev[1:] + w[1:]) / (2 * dt)
+                energy_damp += (
+                    np.sum(node_c[1:] * node_mass[1:] * v_mid**2, axis=0) + node_c[0] * node_mass[0] * vel0[k] ** 2
+                ) * dt
+            u[1:] += w[1:]
+            u[0] = u0[k + 1]
+            z_rec[k + 1] = z
+            p_rec[k + 1] = p
+            if has_gas:
+                gas_rec[k + 1] = Vg
+                liquid_rec[k + 1] = VL
+        strokes_done += ~converged
+        if stroke_index >= 1:
+            stroke_change = np.max(np.abs(load_rec - prev_load), axis=0) / np.maximum(full_weight, 1.0)
+            change = np.where(converged, change, stroke_change)
+        # Cards with stops or a sticking point get them after stroke 1, so need one stroke more.
+        earliest = np.where(position_fault_card, max(min_strokes, 3), min_strokes)
+        converged = converged | ((stroke_index + 1 >= earliest) & (change < tolerance))
+        if stroke_index == 0 and has_position_faults:
+            # Stops and sticking point are placed on the free-running plunger's range.
+            z_min, z_max = z_rec.min(axis=0), z_rec.max(axis=0)
+            z_top = np.where(top_stop, z_max - f.top_overtravel, np.inf)
+            z_bottom = np.where(bottom_stop, z_min + f.bottom_overtravel, -np.inf)
+            chamber.out_of_barrel_height = np.where(
+                out_of_barrel, z_min + np.nan_to_num(f.out_of_barrel_fraction) * (z_max - z_min), np.inf
+            )
+            z_stick = np.where(sticking, z_min + np.nan_to_num(f.stick_fraction) * (z_max - z_min), np.nan)
+        if np.all(converged):
+            break
+        prev_load[:] = load_rec
+
+    # ---- pump performance over the last stroke (the same chamber relations, all steps at once)
+    if not has_gas:
+        liquid_rec = chamber.volume(z_rec)
+    _, _, liquid_out, liquid_in, pump_pressure_force = chamber.flows(
+        z_rec[:-1], z_rec[1:], p_rec[:-1], p_rec[1:], gas_rec[:-1], liquid_rec[:-1], accounting=True
+    )
+    pump_rec = pump_pressure_force + reaction_rec
+    if sand_shift is not None:
+        pump_rec = pump_rec + sand_force
+    z_steps = z_rec[1:]
+    plunger_stroke = np.where(stuck, 0.0, np.ptp(z_steps, axis=0))
+    no_production = sticking | parted | (f.tubing_leak_share > 0)
+    volume = np.where(no_production, 0.0, liquid_out.sum(axis=0))
+    rate = 1440.0 * (60.0 / period) * volume
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fillage = np.where(plunger_stroke > 1e-3, np.clip(liquid_in.sum(axis=0) / (A_p * plunger_stroke), 0.0, 1.0), 0.0)
+
+    sample = np.arange(points) * steps / points
+    i0 = np.floor(sample).astype(int)
+    frac = (sample - i0)[:, None]
+    i1 = (i0 + 1) % steps
+
+    def resample(rec):
+        return (rec[i0] * (1 - frac) + rec[i1] * frac).T
+
+    # Valve states over the stroke: 2 TV open, 1 SV open, 0 both closed.
+    state = np.where(p_rec[1:] >= p_d, 2, np.where(p_rec[1:] <= p_s, 1, 0))
+    events = {}
+    prev_state = np.roll(state, 1, axis=0)
+    for name, code, opening in (("sv_open", 1, True), ("sv_close", 1, False), ("tv_open", 2, True), ("tv_close", 2, False)):
+        mask = (state == code) & (prev_state != code) if opening else (state != code) & (prev_state == code)
+        first = np.argmax(mask, axis=0)
+        events[name] = np.where(mask.any(axis=0), position_steps[first, np.arange(B)], np.nan)
+
+    energy = None
+    if track_energy:
+        x = position_steps[: steps + 1]
+        load_closed = np.vstack([load_rec, load_rec[:1]])
+        energy_pr = np.sum(0.5 * (load_closed[1:] + load_closed[:-1]) * np.diff(x, axis=0), axis=0)
+        pc = np.vstack([pump_rec[-1:], pump_rec])
+        energy_pump = np.sum(0.5 * (pc[1:] + pc[:-1]) * np.diff(z_rec, axis=0), axis=0)
+        energy = {"polished_rod": energy_pr, "pump": energy_pump, "damping": energy_damp}
+
+    return SimulationResult(
+        time=(np.arange(points) / points)[None, :] * period[:, None],
+        position=resample(position_steps[:steps]),
+        load=resample(load_rec),
+        pump_position=resample(z_steps) - z_steps.min(axis=0)[:, None],
+        pump_load=resample(pump_rec),
+        polished_rod_load_max=load_rec.max(axis=0),
+        polished_rod_load_min=load_rec.min(axis=0),
+        plunger_stroke=plunger_stroke,
+        volume_per_stroke=volume,
+        liquid_rate=rate,
+        fillage=fillage,
+        valve_positions=events,
+        static_load_max=full_weight + fluid_load,
+        static_load_min=full_weight,
+        fluid_load=fluid_load,
+        buoyant_rod_weight=full_weight,
+        strokes=strokes_done,
+        stroke_change=change,
+        converged=converged,
+        nodes=M,
+        steps_per_stroke=steps,
+        energy=energy,
+    )
+
+
+@dataclass
+class _Chamber:
+    """The pump chamber's fluid relations (seed Eqs. 12-19), per card arrays of shape (B,).
+
+    Chamber volume ``clearance_volume + A_p z`` with z the plunger height over the barrel;
+    free gas polytropic, liquid with bulk modulus K; TV leak (plus the plunger clearance jump out
+    of the barrel, Eq. 17) into the chamber, SV leak out of it; valve flow fills the difference.
+    """
+
+    p_d: np.ndarray
+    p_s: np.ndarray
+    plunger_area: float
+    bulk_modulus: float
+    kappa: float
+    tubing_compliance: float | np.ndarray
+    clearance_volume: np.ndarray
+    gas_fraction: np.ndarray
+    zeta_t: np.ndarray
+    zeta_s: np.ndarray
+    zeta_out: np.ndarray
+    plunger_length: float
+    dt: np.ndarray
+    out_of_barrel_height: np.ndarray | float = np.inf
+
+    def volume(self, z):
+        """Chamber volume [m3] at plunger height ``z`` [m]."""
+        return self.clearance_volume + self.plunger_area * z
+
+    def barrel_shift(self, p):
+        """Downward barrel displacement [m] of unanchored tubing carrying (p - p_d) A_p."""
+        return (p - self.p_d) * (self.tubing_compliance / self.plunger_area)
+
+    def compliance(self, z, p, gas, liquid):
+        """dV/dp of the closed chamber [m3/Pa]: gas V_g / (kappa p) + liquid V_L / K + tubing."""
+        return (
+            gas / (self.kappa * np.maximum(p, MINIMUM_GAS_PRESSURE))
+            + liquid / self.bulk_modulus
+            + self.tubing_compliance
+        )
+
+    def inflow_coefficient(self, z):
+        """TV-side leak coefficient [m3/(s Pa)]: the TV leak, plus, once the plunger is out of the
+        barrel by some distance, the clearance leak of Eq. 16 over the remaining seal length."""
+        out = z - self.out_of_barrel_height
+        with np.errstate(invalid="ignore"):
+            seal = np.clip(self.plunger_length - out, 0.05 * self.plunger_length, self.plunger_length)
+            extra = np.where(out > 0, self.zeta_out * (self.plunger_length / seal - 1.0), 0.0)
+        return self.zeta_t + extra
+
+    def flows(self, z_old, z_new, p_old, p_new, gas_old, liquid_old, accounting=False):
+        """Advance the chamber content over one step (or all steps at once, row-wise).
+
+        Returns ``(gas_new, liquid_new, liquid_delivered, liquid_taken_in, pressure_force)``:
+        gas and liquid in the chamber [m3], liquid passed by the TV net of TV leak back and
+        liquid entering through the SV net of SV leak [m3] per step, and the pressure force on
+        the plunger (p_d - p_c) A_p [N]. Valve flow fills the gap between the chamber and its
+        content; with both valves shut the gap is left for the next step's pressure to close.
+        """
+        p_gas_old = np.maximum(p_old, MINIMUM_GAS_PRESSURE)
+        p_gas_new = np.maximum(p_new, MINIMUM_GAS_PRESSURE)
+        gas_star = gas_old * (p_gas_old / p_gas_new) ** (1 / self.kappa)
+        zeta_in = self.inflow_coefficient(z_old)
+        leak_in = self.dt * zeta_in * (self.p_d - p_new)
+        leak_out = self.dt * self.zeta_s * (p_new - self.p_s)
+        liquid_star = liquid_old * (1 - (p_new - p_old) / self.bulk_modulus) + leak_in - leak_out
+        flow = self.volume(z_new) - gas_star - liquid_star  # > 0 in through the SV, < 0 out by the TV
+        intake = np.where(p_new <= self.p_s, np.maximum(flow, 0.0), 0.0)
+        outflow = np.where(p_new >= self.p_d, np.maximum(-flow, 0.0), 0.0)
+        gas_share = np.where(gas_star > 0, gas_star / np.maximum(gas_star + liquid_star, 1e-15), 0.0)
+        gas_new = np.maximum(gas_star + self.gas_fraction * intake - gas_share * outflow, 0.0)
+        liquid_new = liquid_star + (1 - self.gas_fraction) * intake - (1 - gas_share) * outflow
+        if not accounting:
+            return gas_new, liquid_new, None, None, None
+        delivered = (1 - gas_share) * outflow - leak_in
+        taken_in = (1 - self.gas_fraction) * intake - leak_out
+        return gas_new, liquid_new, delivered, taken_in, (self.p_d - p_new) * self.plunger_area

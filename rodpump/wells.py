@@ -1,0 +1,516 @@
+"""A well's system parameters (the seed's Y, Eq. 27) as typed, validated objects.
+
+SI inside. Wells are read from plain dicts (parsed JSON) whose keys carry their unit:
+``stroke_length_m``, ``diameter_mm``, ``depth_ft``, ``tubing_head_pressure_psi`` ... Any unit of
+the quantity's dimension in :data:`UNITS` is accepted and converted; a key without a unit, an
+unknown unit or an unknown field raises :class:`WellError` naming the field.
+
+Named parameter sets (rod materials, API 11E beam-unit geometries) live in the module tables
+:data:`MATERIALS` and :data:`BEAM_UNITS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
+
+GRAVITY = 9.80665  # [m/s2]
+INCH = 0.0254  # [m]
+
+#: Unit factors to SI by dimension. Key suffixes use these names (``length_ft``, ``load_kn``).
+UNITS: dict[str, dict[str, float]] = {
+    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "km": 1e3, "in": INCH, "ft": 0.3048},
+    "pressure": {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5, "psi": 6894.757293168},
+    "modulus": {"pa": 1.0, "gpa": 1e9, "mpa": 1e6, "psi": 6894.757293168, "mpsi": 6894.757293168e6},
+    "density": {"kg_m3": 1.0, "g_cm3": 1e3, "lb_ft3": 16.01846337, "sg": 999.0},
+    "viscosity": {"pa_s": 1.0, "mpa_s": 1e-3, "cp": 1e-3},
+    "linear_weight": {"n_m": 1.0, "lb_ft": 4.4482216152605 / 0.3048, "kg_m": GRAVITY},
+    "speed": {"": 1.0},
+    "fraction": {"": 1.0, "percent": 0.01},
+    "bulk_modulus": {"pa": 1.0, "gpa": 1e9, "mpa": 1e6, "psi": 6894.757293168},
+}
+
+
+class WellError(ValueError):
+    """An invalid well description. ``field`` is the dotted path of the offending key."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+@dataclass(frozen=True)
+class Material:
+    """Rod material. ``youngs_modulus`` [Pa], ``density`` [kg/m3]."""
+
+    youngs_modulus: float
+    density: float
+
+
+#: Rod materials (physics.md section 1). Steel: E 2.06e11 Pa, 7850 kg/m3; fibreglass E 42-50 GPa,
+#: relative density about 2.0; carbon fibre E 110-140 GPa, 1550-1800 kg/m3 (mid values taken).
+MATERIALS: dict[str, Material] = {
+    "steel": Material(youngs_modulus=2.06e11, density=7850.0),
+    "fibreglass": Material(youngs_modulus=4.6e10, density=2000.0),
+    "carbon_fibre": Material(youngs_modulus=1.25e11, density=1650.0),
+}
+MATERIAL_ALIASES = {"fiberglass": "fibreglass", "carbon_fiber": "carbon_fibre", "sr": "steel", "cr": "carbon_fibre"}
+
+
+@dataclass(frozen=True)
+class BeamGeometry:
+    """API Spec 11E conventional (Class I) unit geometry, all [m].
+
+    A: centre bearing to polished rod; C: centre bearing to equalizer bearing; I: horizontal
+    centre bearing to crankshaft; P: pitman; H: centre-bearing height; G: crankshaft height;
+    R: crank radius.
+    """
+
+    A: float
+    C: float
+    I: float  # noqa: E741 - API 11E letter
+    P: float
+    H: float
+    G: float
+    R: float
+
+    @property
+    def K(self) -> float:
+        """Distance centre bearing to crankshaft [m]."""
+        return math.hypot(self.I, self.H - self.G)
+
+
+def _beam_in(A, C, I, P, H, G, R) -> BeamGeometry:  # noqa: E741
+    return BeamGeometry(*(x * INCH for x in (A, C, I, P, H, G, R)))
+
+
+#: Catalog geometries (physics.md section 2): C-320 from a 2019 manufacturer catalog, the others
+#: from Guo, Lyons & Ghalambor, Petroleum Production Engineering (2007), Table 12.1.
+BEAM_UNITS: dict[str, BeamGeometry] = {
+    "C-320D-256-120": _beam_in(155.00, 111.06, 111.02, 132.01, 231.97, 95.98, 42.01),
+    "C-114D-133-54": _beam_in(72, 64, 64, 74.5, 116, 41, 24),
+    "C-80D-109-48": _beam_in(64, 56.05, 56, 65.63, 105, 37, 21),
+}
+
+
+@dataclass(frozen=True)
+class PumpingUnit:
+    """Surface unit. ``kind`` is ``beam``, ``belt`` or ``harmonic`` (an idealised crank, for tests).
+
+    ``rotation`` is +1 when the crank angle from the K line increases with time, -1 otherwise
+    (``clockwise``/``counterclockwise`` seen with the well to the right).
+    ``sprocket_radius`` [m] is the belt unit's sprocket pitch radius.
+    """
+
+    kind: str
+    geometry: BeamGeometry | None = None
+    designation: str | None = None
+    rotation: int = 1
+    sprocket_radius: float | None = None
+
+
+@dataclass(frozen=True)
+class RodTaper:
+    """One taper of the rod string. ``diameter``, ``length`` [m]; ``youngs_modulus`` [Pa];
+    ``density`` [kg/m3] (effective, including couplings when a weight per length was given)."""
+
+    material: str
+    diameter: float
+    length: float
+    youngs_modulus: float
+    density: float
+
+    @property
+    def area(self) -> float:
+        """Cross-section [m2]."""
+        return math.pi * self.diameter**2 / 4
+
+    @property
+    def wave_speed(self) -> float:
+        """Longitudinal wave speed sqrt(E / rho) [m/s]."""
+        return math.sqrt(self.youngs_modulus / self.density)
+
+
+@dataclass(frozen=True)
+class Pump:
+    """Downhole pump. ``plunger_diameter``, ``depth`` (setting depth, vertical), ``plunger_length``,
+    ``clearance`` (diametral plunger-barrel clearance), ``spacing`` (plunger height above the
+    barrel bottom at bottom dead centre, the seed's anti-impact distance L_s), all [m]."""
+
+    plunger_diameter: float
+    depth: float
+    plunger_length: float = 1.2
+    clearance: float = 0.1e-3
+    spacing: float = 0.3
+
+    @property
+    def plunger_area(self) -> float:
+        """[m2]"""
+        return math.pi * self.plunger_diameter**2 / 4
+
+
+@dataclass(frozen=True)
+class Tubing:
+    """Production tubing. ``inner_diameter``, ``outer_diameter`` [m]; ``youngs_modulus`` [Pa]."""
+
+    inner_diameter: float
+    outer_diameter: float
+    anchored: bool = True
+    youngs_modulus: float = 2.06e11
+
+    @property
+    def metal_area(self) -> float:
+        """[m2]"""
+        return math.pi * (self.outer_diameter**2 - self.inner_diameter**2) / 4
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """Produced liquid. ``density`` [kg/m3], ``viscosity`` [Pa s], ``bulk_modulus`` [Pa],
+    ``water_cut`` [-], ``gas_liquid_ratio`` [m3/m3 at standard conditions]."""
+
+    density: float = 1000.0
+    viscosity: float = 5e-3
+    water_cut: float = 0.8
+    gas_liquid_ratio: float = 0.0
+    bulk_modulus: float = 2.0e9
+
+
+@dataclass(frozen=True)
+class Well:
+    """A sucker-rod pumped well's system parameters, SI.
+
+    ``stroke_length`` [m] (polished rod), ``strokes_per_minute`` [1/min], ``tubing_head_pressure``,
+    ``casing_pressure``, ``pump_intake_pressure`` [Pa], ``damping`` the dimensionless damping
+    factor nu (physics.md section 1: ``c = nu pi a / 2L``).
+    """
+
+    name: str
+    unit: PumpingUnit
+    stroke_length: float
+    strokes_per_minute: float
+    rods: tuple[RodTaper, ...]
+    pump: Pump
+    tubing: Tubing
+    fluid: Fluid = field(default_factory=Fluid)
+    tubing_head_pressure: float = 0.5e6
+    casing_pressure: float = 0.3e6
+    pump_intake_pressure: float = 3.0e6
+    damping: float = 0.1
+
+    @property
+    def period(self) -> float:
+        """Stroke period [s]."""
+        return 60.0 / self.strokes_per_minute
+
+    @property
+    def rod_length(self) -> float:
+        """[m]"""
+        return sum(t.length for t in self.rods)
+
+    @property
+    def submergence(self) -> float:
+        """Fluid height above the pump intake implied by the intake and casing pressures [m]."""
+        return (self.pump_intake_pressure - self.casing_pressure) / (self.fluid.density * GRAVITY)
+
+    @property
+    def discharge_pressure(self) -> float:
+        """Pressure above the plunger p_d = p_th + rho_f g L_p [Pa] (hydrostatic liquid column)."""
+        return self.tubing_head_pressure + self.fluid.density * GRAVITY * self.pump.depth
+
+    @property
+    def fluid_load(self) -> float:
+        """Fo = A_p (p_d - p_s) [N] (seed Eq. 33's A_p (p_d - p_s); RP 11L's Fo)."""
+        return self.pump.plunger_area * (self.discharge_pressure - self.pump_intake_pressure)
+
+    @property
+    def buoyant_rod_weight(self) -> float:
+        """Wrf = sum (rho - rho_f) A g L [N] (seed Eq. 33's F_R, vertical well)."""
+        return sum((t.density - self.fluid.density) * t.area * GRAVITY * t.length for t in self.rods)
+
+    @property
+    def rod_compliance(self) -> float:
+        """sum L_i / (E_i A_i) [m/N] (RP 11L's Er L)."""
+        return sum(t.length / (t.youngs_modulus * t.area) for t in self.rods)
+
+    def with_changes(self, **changes: Any) -> "Well":
+        """A copy with some top-level fields replaced."""
+        return replace(self, **changes)
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing from unit-suffixed dicts
+
+
+class _Fields:
+    """Reads unit-suffixed quantities from one JSON object, tracking which keys were used."""
+
+    def __init__(self, data: Any, path: str):
+        if not isinstance(data, Mapping):
+            raise WellError(path or "well", "must be an object")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def raw(self, key: str, default: Any = None, required: bool = False) -> Any:
+        if key in self.data:
+            self.used.add(key)
+            return self.data[key]
+        if required:
+            raise WellError(self._name(key), "is required")
+        return default
+
+    def quantity(
+        self,
+        name: str,
+        dimension: str,
+        default: float | None = None,
+        required: bool = True,
+        positive: bool = True,
+        minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float | None:
+        """The quantity ``name`` in SI, from whichever ``name_<unit>`` key is present."""
+        units = UNITS[dimension]
+        found = [
+            (k, units[k[len(name) + 1 :]] if k != name else units.get(""))
+            for k in self.data
+            if k == name or (k.startswith(name + "_") and k[len(name) + 1 :] in units)
+        ]
+        if not found:
+            if default is None and required:
+                suffixes = ", ".join(f"{name}_{u}" if u else name for u in units)
+                raise WellError(self._name(name), f"is required (one of: {suffixes})")
+            return default
+        if len(found) > 1:
+            raise WellError(self._name(found[1][0]), f"given twice ({found[0][0]} and {found[1][0]})")
+        key, factor = found[0]
+        self.used.add(key)
+        if factor is None:
+            raise WellError(self._name(key), f"needs a unit suffix ({', '.join(units)})")
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise WellError(self._name(key), "must be a finite number")
+        si = float(value) * factor
+        if positive and si <= 0:
+            raise WellError(self._name(key), "must be positive")
+        if minimum is not None and si < minimum:
+            raise WellError(self._name(key), f"must be at least {minimum / factor:g}")
+        if maximum is not None and si > maximum:
+            raise WellError(self._name(key), f"must be at most {maximum / factor:g}")
+        return si
+
+    def finish(self) -> None:
+        """Reject keys this reader did not consume (a typo must not pass silently)."""
+        extra = sorted(set(self.data) - self.used - {"note", "notes", "source"})
+        if extra:
+            raise WellError(self._name(extra[0]), "unknown field")
+
+
+def _material(name: Any, path: str) -> tuple[str, Material]:
+    if not isinstance(name, str):
+        raise WellError(path, "must be a string")
+    key = MATERIAL_ALIASES.get(name.lower(), name.lower())
+    if key not in MATERIALS:
+        raise WellError(path, f"unknown material {name!r} (known: {', '.join(MATERIALS)})")
+    return key, MATERIALS[key]
+
+
+def _parse_taper(data: Any, path: str) -> RodTaper:
+    f = _Fields(data, path)
+    key, material = _material(f.raw("material", "steel"), f"{path}.material")
+    diameter = f.quantity("diameter", "length", maximum=0.1)
+    length = f.quantity("length", "length", maximum=10_000.0)
+    modulus = f.quantity("youngs_modulus", "modulus", default=material.youngs_modulus)
+    weight = f.quantity("weight_per_length", "linear_weight", required=False)
+    density = f.quantity("density", "density", default=material.density, maximum=20_000.0)
+    f.finish()
+    area = math.pi * diameter**2 / 4
+    if weight is not None:  # API rod weights include couplings (physics.md section 1)
+        density = weight / (GRAVITY * area)
+    return RodTaper(key, diameter, length, modulus, density)
+
+
+def _parse_geometry(data: Any, path: str, factor: float) -> BeamGeometry:
+    if not isinstance(data, Mapping):
+        raise WellError(path, "must be an object with API 11E letters")
+    letters = {k.upper(): v for k, v in data.items()}
+    for k, v in letters.items():
+        if k not in "ACIPHGRK" or len(k) != 1:
+            raise WellError(f"{path}.{k}", "unknown API 11E letter")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            raise WellError(f"{path}.{k}", "must be a positive number")
+    for k in "ACIPR":
+        if k not in letters:
+            raise WellError(f"{path}.{k}", "is required")
+    if "H" in letters and "G" in letters:
+        h_minus_g = letters["H"] - letters["G"]
+    elif "K" in letters:
+        if letters["K"] <= letters["I"]:
+            raise WellError(f"{path}.K", "must exceed I")
+        h_minus_g = math.sqrt(letters["K"] ** 2 - letters["I"] ** 2)
+    else:
+        raise WellError(f"{path}.H", "H and G, or K, are required")
+    g = letters.get("G", 0.0)
+    geometry = BeamGeometry(
+        letters["A"] * factor, letters["C"] * factor, letters["I"] * factor, letters["P"] * factor,
+        (g + h_minus_g) * factor, g * factor, letters["R"] * factor,
+    )
+    # The linkage must close over a whole crank turn (physics.md section 2 closure).
+    K, C, P, R = geometry.K, geometry.C, geometry.P, geometry.R
+    if not (abs(C - P) < K - R and K + R < C + P and R < K):
+        raise WellError(path, "the four-bar linkage does not close over a full crank turn")
+    return geometry
+
+
+def _parse_unit(data: Any, path: str) -> PumpingUnit:
+    f = _Fields(data, path)
+    kind = f.raw("type", required=True)
+    if kind not in ("beam", "belt", "harmonic"):
+        raise WellError(f"{path}.type", f"unknown pumping unit {kind!r} (beam, belt, harmonic)")
+    rotation_name = f.raw("rotation", "clockwise")
+    if rotation_name not in ("clockwise", "counterclockwise"):
+        raise WellError(f"{path}.rotation", "must be clockwise or counterclockwise")
+    rotation = 1 if rotation_name == "clockwise" else -1
+    geometry = designation = radius = None
+    if kind == "beam":
+        designation = f.raw("designation")
+        geometry_keys = [k for k in f.data if k.startswith("geometry")]
+        if designation is not None:
+            if designation not in BEAM_UNITS:
+                raise WellError(f"{path}.designation", f"unknown unit {designation!r} (known: {', '.join(BEAM_UNITS)})")
+            geometry = BEAM_UNITS[designation]
+        elif geometry_keys:
+            key = geometry_keys[0]
+            unit = key[len("geometry_") :]
+            if unit not in UNITS["length"]:
+                raise WellError(f"{path}.{key}", "needs a length unit suffix (geometry_in, geometry_m)")
+            f.used.add(key)
+            geometry = _parse_geometry(f.data[key], f"{path}.{key}", UNITS["length"][unit])
+        else:
+            raise WellError(f"{path}.designation", "a beam unit needs a designation or geometry_in/geometry_m")
+    elif kind == "belt":
+        radius = f.quantity("sprocket_radius", "length", default=0.5, maximum=3.0)
+    f.finish()
+    return PumpingUnit(kind, geometry, designation, rotation, radius)
+
+
+def well_from_dict(data: Mapping[str, Any]) -> Well:
+    """Build a validated :class:`Well` from a unit-suffixed dict (parsed well JSON)."""
+    f = _Fields(data, "")
+    name = f.raw("name", "well")
+    if not isinstance(name, str) or not name:
+        raise WellError("name", "must be a non-empty string")
+    unit = _parse_unit(f.raw("pumping_unit", required=True), "pumping_unit")
+    stroke = f.quantity("stroke_length", "length", maximum=15.0)
+    spm = f.quantity("strokes_per_minute", "speed", maximum=30.0)
+    rods_data = f.raw("rod_string", required=True)
+    if not isinstance(rods_data, list) or not rods_data:
+        raise WellError("rod_string", "must be a non-empty list of tapers, top to bottom")
+    rods = tuple(_parse_taper(t, f"rod_string[{i}]") for i, t in enumerate(rods_data))
+
+    pf = _Fields(f.raw("pump", required=True), "pump")
+    pump = Pump(
+        plunger_diameter=pf.quantity("plunger_diameter", "length", minimum=0.01, maximum=0.2),
+        depth=pf.quantity("depth", "length", maximum=6000.0),
+        plunger_length=pf.quantity("plunger_length", "length", default=1.2, maximum=10.0),
+        clearance=pf.quantity("clearance", "length", default=0.1e-3, maximum=2e-3),
+        spacing=pf.quantity("spacing", "length", default=0.3, maximum=5.0),
+    )
+    pf.finish()
+
+    tf = _Fields(f.raw("tubing", {}), "tubing")
+    tubing_id = tf.quantity("inner_diameter", "length", default=0.062, maximum=0.3)
+    tubing_od = tf.quantity("outer_diameter", "length", default=tubing_id * 1.18, maximum=0.35)
+    anchored = tf.raw("anchored", True)
+    if not isinstance(anchored, bool):
+        raise WellError("tubing.anchored", "must be true or false")
+    tf.finish()
+    if tubing_od <= tubing_id:
+        raise WellError("tubing.outer_diameter", "must exceed the inner diameter")
+    if pump.plunger_diameter >= tubing_id * 1.6:
+        raise WellError("pump.plunger_diameter", "too large for the tubing")
+    for i, taper in enumerate(rods):
+        if taper.diameter >= tubing_id:
+            raise WellError(f"rod_string[{i}].diameter", "must be smaller than the tubing inner diameter")
+    tubing = Tubing(tubing_id, tubing_od, anchored)
+
+    ff = _Fields(f.raw("fluid", {}), "fluid")
+    fluid = Fluid(
+        density=ff.quantity("density", "density", default=1000.0, minimum=500.0, maximum=2000.0),
+        viscosity=ff.quantity("viscosity", "viscosity", default=5e-3, maximum=100.0),
+        water_cut=ff.quantity("water_cut", "fraction", default=0.8, positive=False, minimum=0.0, maximum=1.0),
+        gas_liquid_ratio=ff.quantity("gas_liquid_ratio", "fraction", default=0.0, positive=False, minimum=0.0, maximum=1e4),
+        bulk_modulus=ff.quantity("bulk_modulus", "bulk_modulus", default=2.0e9, minimum=1e7),
+    )
+    ff.finish()
+
+    thp = f.quantity("tubing_head_pressure", "pressure", default=0.5e6, positive=False, minimum=0.0, maximum=50e6)
+    chp = f.quantity("casing_pressure", "pressure", default=0.3e6, positive=False, minimum=0.0, maximum=50e6)
+    submergence = f.quantity("submergence", "length", required=False, positive=False, minimum=0.0)
+    pip = f.quantity("pump_intake_pressure", "pressure", required=False, positive=False, minimum=0.0)
+    if submergence is not None and pip is not None:
+        raise WellError("pump_intake_pressure", "give submergence or pump_intake_pressure, not both")
+    if pip is None:
+        if submergence is None:
+            raise WellError("submergence", "is required (submergence_m or pump_intake_pressure_mpa)")
+        if submergence > pump.depth:
+            raise WellError("submergence", "exceeds the pump depth")
+        pip = chp + fluid.density * GRAVITY * submergence
+    damping = f.quantity("damping", "fraction", default=0.1, minimum=0.005, maximum=2.0)
+    f.finish()
+
+    rod_length = sum(t.length for t in rods)
+    if abs(rod_length - pump.depth) > max(1.0, 0.002 * pump.depth):
+        raise WellError(
+            "rod_string", f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m"
+        )
+    discharge = thp + fluid.density * GRAVITY * pump.depth
+    if pip >= discharge:
+        raise WellError("pump_intake_pressure", "must be below the discharge pressure (no lift)")
+    return Well(
+        name=name, unit=unit, stroke_length=stroke, strokes_per_minute=spm, rods=rods, pump=pump,
+        tubing=tubing, fluid=fluid, tubing_head_pressure=thp, casing_pressure=chp,
+        pump_intake_pressure=pip, damping=damping,
+    )
+
+
+def well_to_dict(well: Well) -> dict[str, Any]:
+    """The well in the canonical SI-suffixed form (round-trips through :func:`well_from_dict`)."""
+    unit: dict[str, Any] = {"type": well.unit.kind,
+                            "rotation": "clockwise" if well.unit.rotation > 0 else "counterclockwise"}
+    if well.unit.kind == "beam":
+        g = well.unit.geometry
+        unit["geometry_m"] = {k: getattr(g, k) for k in "ACIPHGR"}
+        if well.unit.designation:
+            unit = {"type": "beam", "designation": well.unit.designation, "rotation": unit["rotation"]}
+    if well.unit.kind == "belt":
+        unit["sprocket_radius_m"] = well.unit.sprocket_radius
+    return {
+        "name": well.name,
+        "pumping_unit": unit,
+        "stroke_length_m": well.stroke_length,
+        "strokes_per_minute": well.strokes_per_minute,
+        "rod_string": [
+            {"material": t.material, "diameter_m": t.diameter, "length_m": t.length,
+             "youngs_modulus_pa": t.youngs_modulus, "density_kg_m3": t.density}
+            for t in well.rods
+        ],
+        "pump": {"plunger_diameter_m": well.pump.plunger_diameter, "depth_m": well.pump.depth,
+                 "plunger_length_m": well.pump.plunger_length, "clearance_m": well.pump.clearance,
+                 "spacing_m": well.pump.spacing},
+        "tubing": {"inner_diameter_m": well.tubing.inner_diameter, "outer_diameter_m": well.tubing.outer_diameter,
+                   "anchored": well.tubing.anchored},
+        "fluid": {"density_kg_m3": well.fluid.density, "viscosity_pa_s": well.fluid.viscosity,
+                  "water_cut": well.fluid.water_cut, "gas_liquid_ratio": well.fluid.gas_liquid_ratio,
+                  "bulk_modulus_pa": well.fluid.bulk_modulus},
+        "tubing_head_pressure_pa": well.tubing_head_pressure,
+        "casing_pressure_pa": well.casing_pressure,
+        "pump_intake_pressure_pa": well.pump_intake_pressure,
+        "damping": well.damping,
+    }
