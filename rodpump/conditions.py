@@ -10,9 +10,9 @@ condition                    fault parameter (FaultParameters field)            
 gas_influence                free-gas volume fraction at the intake              0.1 -> 0.5
 gas_lock                     free-gas fraction of the chamber; clearance margin  0.7 -> 0.95
 insufficient_liquid          fillage = 1 - void fraction at a low intake press.  0.85 -> 0.3
-standing_valve_leak          SV leak: leaked volume / plunger displacement       0.05 -> 0.4
+standing_valve_leak          SV leak: leaked volume / plunger displacement       0.2 -> 1.0
 standing_valve_failure       SV leak so large the TV never opens                 20 -> 100
-traveling_valve_leak         TV leak: leaked volume / plunger displacement       0.05 -> 0.4
+traveling_valve_leak         TV leak: leaked volume / plunger displacement       0.2 -> 1.0
 traveling_valve_failure      TV leak so large the SV never opens                 20 -> 100
 top_pump_bump                overtravel past the top stop [m]                    0.05 -> 0.4
 bottom_pump_bump             overtravel past the bottom stop [m]                 0.05 -> 0.4
@@ -29,7 +29,10 @@ sand_production              impulse amplitude / Fo; impulses per stroke        
 Sticking is limited to the lower 30 % of the plunger's stroke: stuck higher, the string would go
 into compression on the downstroke, which a polished rod cannot carry. Bumping overtravel is
 wider than physics.md's starting range (0.05 -> 0.4 m instead of 0.01 -> 0.1 m): on a slow, long
-string a 1 cm tag is invisible at the surface (the string stretches metres).
+string a 1 cm tag is invisible at the surface (the string stretches metres). Valve leaks run to
+1.0 rather than 0.4: with a stiff liquid the loading and unloading take centimetres of plunger
+travel, so a leak rounds the card's corners only once it rivals the plunger's displacement rate
+(the valve opens when A_p v_p = zeta (p_d - p_s)); above about pi/2 it never opens (failure).
 """
 
 from __future__ import annotations
@@ -60,9 +63,9 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition(3, "gas_lock", "gas lock", {"gas_fraction": (0.7, 0.95)}, {"gas_lock_margin": 1.3}, produces=False),
     Condition(4, "insufficient_liquid", "insufficient liquid supply (fluid pound)",
               {"gas_fraction": (0.15, 0.7)}, {"intake_pressure_scale": 0.0}),
-    Condition(5, "standing_valve_leak", "SVL", {"sv_leak": (0.05, 0.4)}, {}),
+    Condition(5, "standing_valve_leak", "SVL", {"sv_leak": (0.2, 1.0)}, {}),
     Condition(6, "standing_valve_failure", "SVF", {"sv_leak": (20.0, 100.0)}, {}, produces=False),
-    Condition(7, "traveling_valve_leak", "TVL", {"tv_leak": (0.05, 0.4)}, {}),
+    Condition(7, "traveling_valve_leak", "TVL", {"tv_leak": (0.2, 1.0)}, {}),
     Condition(8, "traveling_valve_failure", "TVF", {"tv_leak": (20.0, 100.0)}, {}, produces=False),
     Condition(9, "top_pump_bump", "TPB", {"top_overtravel": (0.05, 0.4)}, {}),
     Condition(10, "bottom_pump_bump", "BPB", {"bottom_overtravel": (0.05, 0.4)}, {}),

@@ -35,7 +35,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .conditions import FaultParameters
+from .conditions import FaultParameters, fault_parameters
 from .kinematics import measured_position, polished_rod_position
 from .wells import GRAVITY, Well
 
@@ -370,9 +370,8 @@ def simulate(
             # solve the pair unclamped, clip p' to the valve bounds [p_s, p_d], and the same
             # relation gives u' in all three valve states.
             u_old = u[M].copy()
-            u_pred = u_old + w[M]
-            if sand_shift is not None:
-                u_pred += sand_shift[k]
+            free_step = w[M] if sand_shift is None else w[M] + sand_shift[k]
+            u_pred = u_old + free_step
             C_fluid = chamber.compliance(z, p, Vg, VL) if has_gas else liquid_c0 + liquid_c1 * z
             if has_leak or stops_active:
                 zeta_in = chamber.inflow_coefficient(z)
@@ -386,7 +385,7 @@ def simulate(
             slope = A_p / C_tot
             p_new = p_d - p_hat
             p_new *= bA
-            p_new += w[M]
+            p_new += free_step
             p_new *= slope
             p_new /= 1.0 + bA * slope
             p_new += p_hat
@@ -602,3 +601,16 @@ class _Chamber:
         delivered = (1 - gas_share) * outflow - leak_in
         taken_in = (1 - self.gas_fraction) * intake - leak_out
         return gas_new, liquid_new, delivered, taken_in, (self.p_d - p_new) * self.plunger_area
+
+
+def simulate_conditions(
+    well: Well,
+    condition_ids,
+    severity=None,
+    seed: int = 0,
+    perturbation: Perturbation | None = None,
+    **options,
+) -> SimulationResult:
+    """Simulate one card per condition id (severity in [0, 1], None: drawn from ``seed``)."""
+    faults = fault_parameters(list(condition_ids), severity, np.random.default_rng(seed))
+    return simulate(well, faults, perturbation, **options)

@@ -1,0 +1,148 @@
+"""``rodpump`` console script.
+
+Errors a user can make (a bad well file, an unknown condition) end with exit status 2 and one
+line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from rodpump import plots
+from rodpump.conditions import CONDITION_IDS, condition
+from rodpump.solver import simulate_conditions
+from rodpump.wells import WellError, well_from_dict
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A mistake in what the user asked for; reported as one line, exit status 2."""
+
+
+def load_well(path: str):
+    """Read and validate a well JSON file."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise UsageError(f"cannot read well file {path}: {exc.strerror}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    try:
+        return well_from_dict(data)
+    except WellError as exc:
+        raise UsageError(f"{path}: {exc}") from None
+
+
+def _write(path: str, payload: bytes | str) -> None:
+    target = Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(payload, bytes):
+            target.write_bytes(payload)
+        else:
+            target.write_text(payload)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def card_csv(result, i: int = 0) -> str:
+    """One simulated card as CSV: time, polished-rod position and load, pump position and load."""
+    rows = ["time_s,position_m,load_n,pump_position_m,pump_load_n"]
+    for t, x, f, xp, fp in zip(result.time[i], result.position[i], result.load[i], result.pump_position[i], result.pump_load[i]):
+        rows.append(f"{t:.4f},{x:.5f},{f:.1f},{xp:.5f},{fp:.1f}")
+    return "\n".join(rows) + "\n"
+
+
+def card_summary(condition_id: str, result, i: int = 0) -> dict:
+    """The simulate command's JSON object for card ``i``."""
+    return {
+        "condition": condition_id,
+        "position_m": np.round(result.position[i], 5).tolist(),
+        "load_n": np.round(result.load[i], 1).tolist(),
+        "polished_rod_load_max_n": float(result.polished_rod_load_max[i]),
+        "polished_rod_load_min_n": float(result.polished_rod_load_min[i]),
+        "plunger_stroke_m": float(result.plunger_stroke[i]),
+        "liquid_rate_m3_per_day": float(result.liquid_rate[i]),
+        "static_load_max_n": float(result.static_load_max[i]),
+        "static_load_min_n": float(result.static_load_min[i]),
+        "converged": bool(result.converged[i]),
+        "strokes": int(result.strokes[i]),
+    }
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    well = load_well(args.well)
+    if not 0.0 <= args.severity <= 1.0:
+        raise UsageError("--severity: must lie in [0, 1]")
+    if not 20 <= args.points <= 5000:
+        raise UsageError("--points: must lie in [20, 5000]")
+    if args.gallery:
+        result = simulate_conditions(well, CONDITION_IDS, args.severity, seed=args.seed, points=args.points)
+        names = [condition(c).name for c in CONDITION_IDS]
+        _write(args.gallery, plots.gallery_png(
+            names, result.position, result.load, result.static_load_max, result.static_load_min,
+            suptitle=f"{well.name}: simulated surface cards, severity {args.severity:g}",
+        ))
+        print(f"gallery of {len(names)} conditions written to {args.gallery}")
+        return 0
+    if not args.condition:
+        raise UsageError("--condition or --gallery is required")
+    try:
+        condition(args.condition)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None
+    result = simulate_conditions(well, [args.condition], args.severity, seed=args.seed, points=args.points)
+    if args.out:
+        _write(args.out, card_csv(result))
+    if args.plot:
+        _write(args.plot, plots.card_png(
+            result.position[0], result.load[0], result.static_load_max[0], result.static_load_min[0],
+            title=f"{well.name}: {condition(args.condition).name}, severity {args.severity:g}",
+        ))
+    if args.json:
+        print(json.dumps(card_summary(args.condition, result)))
+    elif not (args.out or args.plot):
+        summary = card_summary(args.condition, result)
+        print(f"{args.condition}: PPRL {summary['polished_rod_load_max_n'] / 1e3:.2f} kN, "
+              f"MPRL {summary['polished_rod_load_min_n'] / 1e3:.2f} kN, "
+              f"plunger stroke {summary['plunger_stroke_m']:.3f} m, Q {summary['liquid_rate_m3_per_day']:.2f} m3/d")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rodpump", description="Sucker-rod pump simulation and diagnosis.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="simulate a dynamometer card, or a gallery of all 16 conditions")
+    sim.add_argument("--well", required=True, help="well JSON file (keys carry units, e.g. stroke_length_m)")
+    sim.add_argument("--condition", help=f"one of: {', '.join(CONDITION_IDS)}")
+    sim.add_argument("--severity", type=float, default=0.5, help="0 mild .. 1 severe (default 0.5)")
+    sim.add_argument("--seed", type=int, default=0, help="random seed (sand impulses)")
+    sim.add_argument("--points", type=int, default=200, help="samples per card (default 200)")
+    sim.add_argument("--out", help="write the card as CSV")
+    sim.add_argument("--plot", help="write a PNG of the card with the static load lines")
+    sim.add_argument("--json", action="store_true", help="print one JSON object with the card and its numbers")
+    sim.add_argument("--gallery", help="write a PNG of all 16 conditions for the well")
+    sim.set_defaults(handler=cmd_simulate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except UsageError as exc:
+        print(f"rodpump: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

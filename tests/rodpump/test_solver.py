@@ -1,0 +1,138 @@
+"""Physics checks of the finite-difference rod-string and pump model (physics.md section 4)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rodpump.cards import card_area
+from rodpump.conditions import FaultParameters, fault_parameters
+from rodpump.solver import Perturbation, simulate, simulate_conditions
+from rodpump.wells import PumpingUnit
+
+LB = 4.4482216152605
+INCH = 0.0254
+
+
+def normal(well, **options):
+    return simulate(well, FaultParameters.none(1), **options)
+
+
+def test_quasi_static_limit(rp11l_well):
+    """N -> 0, full pump: PPRL -> Wrf + Fo, MPRL -> Wrf, Sp -> S - Fo sum(L / EA) (within 3 %)."""
+    well = rp11l_well.with_changes(unit=PumpingUnit("harmonic"), strokes_per_minute=0.25)
+    r = normal(well)
+    wrf, fo = well.buoyant_rod_weight, well.fluid_load
+    assert r.polished_rod_load_max[0] == pytest.approx(wrf + fo, rel=0.03)
+    assert r.polished_rod_load_min[0] == pytest.approx(wrf, rel=0.03)
+    assert r.plunger_stroke[0] == pytest.approx(well.stroke_length - fo * well.rod_compliance, rel=0.03)
+    # and the pump card's load lines sit at Fo (upstroke) and 0 (downstroke)
+    assert np.percentile(r.pump_load[0], 90) == pytest.approx(fo, rel=0.03)
+    assert abs(np.percentile(r.pump_load[0], 10)) < 0.03 * fo
+
+
+def test_unanchored_tubing_costs_its_stretch(rp11l_well):
+    slow = rp11l_well.with_changes(unit=PumpingUnit("harmonic"), strokes_per_minute=0.25)
+    anchored = normal(slow)
+    loose = normal(slow.with_changes(tubing=slow.tubing.__class__(slow.tubing.inner_diameter, slow.tubing.outer_diameter, anchored=False)))
+    tubing_stretch = slow.fluid_load * slow.pump.depth / (slow.tubing.youngs_modulus * slow.tubing.metal_area)
+    loss = anchored.plunger_stroke[0] - loose.plunger_stroke[0]
+    assert loss == pytest.approx(tubing_stretch, rel=0.1)
+
+
+@pytest.mark.parametrize("name", ["well_1", "rp11l_well"])
+def test_full_pump_volume_is_plunger_displacement(name, request):
+    """Full, tight pump: volume per stroke = A_p S_p. With a (nearly) rigid liquid within 1 %;
+    with the real bulk modulus K the liquid's compression costs (V_clearance + A_p S_p) dp / K,
+    and the model matches that to 0.3 %."""
+    well = request.getfixturevalue(name)
+    rigid = normal(well.with_changes(fluid=replace(well.fluid, bulk_modulus=1e13)))
+    assert rigid.volume_per_stroke[0] == pytest.approx(well.pump.plunger_area * rigid.plunger_stroke[0], rel=0.01)
+    r = normal(well)
+    swept = well.pump.plunger_area * r.plunger_stroke[0]
+    lift = well.discharge_pressure - well.pump_intake_pressure
+    clearance = well.pump.plunger_area * well.pump.spacing
+    expected = swept - (clearance + swept) * lift / well.fluid.bulk_modulus
+    assert r.volume_per_stroke[0] == pytest.approx(expected, rel=0.003)
+    assert r.liquid_rate[0] == pytest.approx(1440 * well.strokes_per_minute * r.volume_per_stroke[0])
+    assert r.fillage[0] == pytest.approx(1.0, abs=0.015)
+
+
+@pytest.mark.parametrize("name", ["well_1", "rp11l_well"])
+def test_energy_balance(name, request):
+    """Card area = pump work + damping loss (within 3 %); pump work = (p_d - p_s) V_out."""
+    well = request.getfixturevalue(name)
+    r = normal(well, track_energy=True, points=2000)
+    e = r.energy
+    assert e["polished_rod"][0] == pytest.approx(e["pump"][0] + e["damping"][0], rel=0.03)
+    assert card_area(r.position[0], r.load[0]) == pytest.approx(e["polished_rod"][0], rel=0.03)
+    lift = well.discharge_pressure - well.pump_intake_pressure
+    assert e["pump"][0] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.03)
+
+
+@pytest.mark.parametrize("name", ["well_1", "rp11l_well"])
+def test_grid_independence_of_peak_loads(name, request):
+    well = request.getfixturevalue(name)
+    coarse = normal(well, nodes=16)
+    fine = normal(well, nodes=32)
+    assert fine.nodes >= 2 * coarse.nodes - 2
+    for peak in ("polished_rod_load_max", "polished_rod_load_min"):
+        a, b = getattr(coarse, peak)[0], getattr(fine, peak)[0]
+        assert abs(a - b) / b < 0.005, peak
+
+
+def test_periodic_steady_state_is_measured(well_1):
+    r = normal(well_1)
+    assert r.converged[0] and r.stroke_change[0] < 0.005
+    longer = normal(well_1, min_strokes=6, max_strokes=6)
+    assert longer.strokes[0] == 6
+    drift = np.max(np.abs(longer.load[0] - r.load[0])) / well_1.buoyant_rod_weight
+    assert drift < 0.005
+
+
+def test_rp11l_worked_example(rp11l_well):
+    """Guo et al. RP 11L sheet: PPRL 17,558 lb (+/-8 %), MPRL 8,460 lb (+/-15 %), Sp 74.64 in (+/-10 %)."""
+    r = normal(rp11l_well)
+    assert r.polished_rod_load_max[0] / LB == pytest.approx(17558, rel=0.08)
+    assert r.polished_rod_load_min[0] / LB == pytest.approx(8460, rel=0.15)
+    assert r.plunger_stroke[0] / INCH == pytest.approx(74.64, rel=0.10)
+    # PD = 0.1166 Sp N D^2 [bbl/d] at 100 % volumetric efficiency
+    pd = 0.1166 * (r.plunger_stroke[0] / INCH) * rp11l_well.strokes_per_minute * 1.25**2
+    assert r.liquid_rate[0] / 0.158987 == pytest.approx(pd, rel=0.02)
+
+
+def test_faster_pumping_widens_the_card(rp11l_well):
+    slow, fast = (normal(rp11l_well.with_changes(strokes_per_minute=n)) for n in (5.0, 11.0))
+    assert fast.polished_rod_load_max[0] > slow.polished_rod_load_max[0]
+    assert fast.polished_rod_load_min[0] < slow.polished_rod_load_min[0]
+
+
+def test_batch_matches_single_cards(well_1):
+    """Vectorising over cards changes nothing: a card in a mixed batch equals the card alone."""
+    ids = ["normal", "gas_influence", "standing_valve_leak", "rod_parting", "top_pump_bump", "sand_production"]
+    faults = fault_parameters(ids, 0.6, np.random.default_rng(3))
+    pert = Perturbation.none(len(ids))
+    batch = simulate(well_1, faults, pert, min_strokes=4, max_strokes=4)
+    for i in (0, 1, 4, 5):
+        alone = simulate(well_1, faults.subset([i]), min_strokes=4, max_strokes=4)
+        assert np.allclose(alone.load[0], batch.load[i], rtol=0, atol=1e-6 * well_1.buoyant_rod_weight)
+
+
+def test_perturbation_moves_the_operating_point(well_1):
+    pert = Perturbation(
+        speed=np.array([1.0, 1.2]), stroke=np.array([1.0, 0.9]), submergence=np.ones(2),
+        fluid_density=np.ones(2), damping=np.ones(2), pump_depth=np.array([1.0, 1.1]),
+    )
+    r = simulate(well_1, FaultParameters.none(2), pert)
+    assert np.ptp(r.position[1]) == pytest.approx(0.9 * well_1.stroke_length, rel=1e-3)
+    assert r.time[1, -1] < r.time[0, -1]
+    assert r.static_load_min[1] == pytest.approx(1.1 * r.static_load_min[0], rel=1e-6)
+    assert r.fluid_load[1] > r.fluid_load[0]
+
+
+def test_measured_surface_trace_drives_the_model(rp11l_well):
+    tau = np.arange(300) / 300
+    trace = rp11l_well.stroke_length * 0.5 * (1 - np.cos(2 * np.pi * tau))
+    by_trace = simulate(rp11l_well, FaultParameters.none(1), surface_trace=trace)
+    by_unit = normal(rp11l_well.with_changes(unit=PumpingUnit("harmonic")))
+    assert by_trace.polished_rod_load_max[0] == pytest.approx(by_unit.polished_rod_load_max[0], rel=0.01)
