@@ -9,6 +9,7 @@ from rodpump.cards import card_area
 from rodpump.conditions import FaultParameters, fault_parameters
 from rodpump.solver import Perturbation, simulate, simulate_conditions
 from rodpump.wells import PumpingUnit
+from tests.conftest import load_example
 
 LB = 4.4482216152605
 INCH = 0.0254
@@ -70,9 +71,10 @@ def test_energy_balance(name, request):
     assert e["pump"][0] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.03)
 
 
-@pytest.mark.parametrize("name", ["well_1", "rp11l_well"])
-def test_grid_independence_of_peak_loads(name, request):
-    well = request.getfixturevalue(name)
+@pytest.mark.parametrize("name", ["seed_well_01", "rp11l_example", "fibreglass_steel"])
+def test_grid_independence_of_peak_loads(name):
+    """Peak loads change by < 0.5 % between M and 2M segments (steel, carbon fibre, fibreglass)."""
+    well = load_example(name)
     coarse = normal(well, nodes=16)
     fine = normal(well, nodes=32)
     assert fine.nodes >= 2 * coarse.nodes - 2
