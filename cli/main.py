@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from rodpump import plots
 from rodpump.conditions import CONDITION_IDS, condition
-from rodpump.solver import simulate_conditions
+from rodpump.solver import card_record, simulate_conditions
 from rodpump.wells import WellError, well_from_dict
 
 EXIT_USAGE = 2
@@ -61,23 +62,6 @@ def card_csv(result, i: int = 0) -> str:
     return "\n".join(rows) + "\n"
 
 
-def card_summary(condition_id: str, result, i: int = 0) -> dict:
-    """The simulate command's JSON object for card ``i``."""
-    return {
-        "condition": condition_id,
-        "position_m": np.round(result.position[i], 5).tolist(),
-        "load_n": np.round(result.load[i], 1).tolist(),
-        "polished_rod_load_max_n": float(result.polished_rod_load_max[i]),
-        "polished_rod_load_min_n": float(result.polished_rod_load_min[i]),
-        "plunger_stroke_m": float(result.plunger_stroke[i]),
-        "liquid_rate_m3_per_day": float(result.liquid_rate[i]),
-        "static_load_max_n": float(result.static_load_max[i]),
-        "static_load_min_n": float(result.static_load_min[i]),
-        "converged": bool(result.converged[i]),
-        "strokes": int(result.strokes[i]),
-    }
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     well = load_well(args.well)
     if not 0.0 <= args.severity <= 1.0:
@@ -108,12 +92,39 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             title=f"{well.name}: {condition(args.condition).name}, severity {args.severity:g}",
         ))
     if args.json:
-        print(json.dumps(card_summary(args.condition, result)))
+        print(json.dumps(card_record(result, 0, args.condition)))
     elif not (args.out or args.plot):
-        summary = card_summary(args.condition, result)
+        summary = card_record(result, 0, args.condition)
         print(f"{args.condition}: PPRL {summary['polished_rod_load_max_n'] / 1e3:.2f} kN, "
               f"MPRL {summary['polished_rod_load_min_n'] / 1e3:.2f} kN, "
               f"plunger stroke {summary['plunger_stroke_m']:.3f} m, Q {summary['liquid_rate_m3_per_day']:.2f} m3/d")
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from service.settings import get_settings
+
+    from .serve import serve
+
+    settings = get_settings()
+    workers = settings.workers if args.workers is None else args.workers
+    if workers < 0:
+        raise UsageError("--workers: must be 0 or more")
+    return serve(args.host, args.port, workers, settings.var_dir)
+
+
+def cmd_worker(args: argparse.Namespace) -> int:
+    from service.settings import get_settings
+    from worker.main import QUEUES, run_worker
+
+    settings = get_settings()
+    if not settings.redis_url:
+        raise UsageError("REDIS_URL is not set")
+    queues = [q.strip() for q in args.queues.split(",") if q.strip()]
+    unknown = sorted(set(queues) - set(QUEUES))
+    if unknown or not queues:
+        raise UsageError(f"--queues: unknown queue(s) {', '.join(unknown) or '(none)'}; known: {', '.join(QUEUES)}")
+    run_worker(settings.redis_url, queues, settings.job_monitoring_interval_s, burst=args.burst)
     return 0
 
 
@@ -131,6 +142,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object with the card and its numbers")
     sim.add_argument("--gallery", help="write a PNG of all 16 conditions for the well")
     sim.set_defaults(handler=cmd_simulate)
+
+    srv = sub.add_parser("serve", help="run the whole stack: Redis (unless REDIS_URL), workers, API")
+    srv.add_argument("--host", default=os.environ.get("HOST", "127.0.0.1"))
+    srv.add_argument("--port", type=int, default=int(os.environ.get("PORT", "8000")))
+    srv.add_argument("--workers", type=int, default=None, help="RQ worker processes (default: WORKERS or 2)")
+    srv.set_defaults(handler=cmd_serve)
+
+    wrk = sub.add_parser("worker", help="run one RQ worker (REDIS_URL must be set)")
+    wrk.add_argument("--queues", default="train,invert,simulate", help="comma-separated queue names")
+    wrk.add_argument("--burst", action="store_true", help="exit when the queues are empty")
+    wrk.set_defaults(handler=cmd_worker)
     return parser
 
 

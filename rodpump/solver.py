@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Callable
 
 import numpy as np
 
@@ -158,6 +159,7 @@ def simulate(
     tolerance: float = 0.005,
     surface_trace: np.ndarray | None = None,
     track_energy: bool = False,
+    on_stroke: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
     """Simulate one card per entry of ``faults`` for ``well`` to periodic steady state.
 
@@ -167,6 +169,7 @@ def simulate(
     weight between consecutive strokes (at least ``min_strokes``, at most ``max_strokes``).
     ``surface_trace`` [m]: a measured polished-rod position trace over one stroke at equal time
     steps, used instead of the unit's kinematics (scaled by the stroke perturbation).
+    ``on_stroke(done, most)`` is called after each stroke (progress reporting).
     """
     B = faults.size
     pert = perturbation if perturbation is not None else Perturbation.none(B)
@@ -452,6 +455,8 @@ def simulate(
                 out_of_barrel, z_min + np.nan_to_num(f.out_of_barrel_fraction) * (z_max - z_min), np.inf
             )
             z_stick = np.where(sticking, z_min + np.nan_to_num(f.stick_fraction) * (z_max - z_min), np.nan)
+        if on_stroke is not None:
+            on_stroke(stroke_index + 1, max_strokes)
         if np.all(converged):
             break
         prev_load[:] = load_rec
@@ -614,3 +619,20 @@ def simulate_conditions(
     """Simulate one card per condition id (severity in [0, 1], None: drawn from ``seed``)."""
     faults = fault_parameters(list(condition_ids), severity, np.random.default_rng(seed))
     return simulate(well, faults, perturbation, **options)
+
+
+def card_record(result: SimulationResult, i: int, condition_id: str, decimals: int = 5) -> dict:
+    """Card ``i`` of ``result`` as a JSON-ready dict with unit-suffixed keys."""
+    return {
+        "condition": condition_id,
+        "position_m": np.round(result.position[i], decimals).tolist(),
+        "load_n": np.round(result.load[i], 1).tolist(),
+        "polished_rod_load_max_n": float(result.polished_rod_load_max[i]),
+        "polished_rod_load_min_n": float(result.polished_rod_load_min[i]),
+        "plunger_stroke_m": float(result.plunger_stroke[i]),
+        "liquid_rate_m3_per_day": float(result.liquid_rate[i]),
+        "static_load_max_n": float(result.static_load_max[i]),
+        "static_load_min_n": float(result.static_load_min[i]),
+        "converged": bool(result.converged[i]),
+        "strokes": int(result.strokes[i]),
+    }

@@ -1,0 +1,1 @@
+"""The rodpump HTTP service (FastAPI): wells registry, jobs, simulations, metrics."""

@@ -1,0 +1,54 @@
+"""The FastAPI application factory."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from redis import Redis
+
+from .errors import install_handlers
+from .limits import BodyLimitMiddleware
+from .metrics import Metrics, MetricsMiddleware
+from .routes import health, jobs, metrics, simulations, wells
+from .settings import Settings, get_settings
+
+log = logging.getLogger("rodpump.service")
+
+
+def connect_redis(url: str) -> Redis:
+    """A client that fails fast while Redis is down and reconnects by itself when it is back."""
+    return Redis.from_url(url, socket_connect_timeout=1.0, socket_timeout=5.0, health_check_interval=5)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        if not settings.redis_url:
+            raise RuntimeError("REDIS_URL is not set (rodpump serve sets it after starting its own Redis)")
+        app.state.redis = connect_redis(settings.redis_url)
+        if not settings.key_roles():
+            log.warning("*** NO API KEYS CONFIGURED: the API is OPEN to anyone who can reach it. "
+                        "Set API_KEYS=key:role,... (roles scada, operator, admin). ***")
+        try:
+            yield
+        finally:
+            app.state.redis.close()
+
+    app = FastAPI(
+        title="rodpump",
+        version="1",
+        description="Online diagnosis of sucker-rod pumped wells: wells, simulations, jobs.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.metrics = Metrics(app)
+    install_handlers(app)
+    for router in (health.router, wells.router, simulations.router, jobs.router, metrics.router):
+        app.include_router(router)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
+    return app

@@ -1,0 +1,96 @@
+"""Error responses: always ``{"error": {"code", "message", "field"?}}``, never a traceback.
+
+422 bad input (naming the field and why), 404 unknown resource, 409 conflict, 413 body too large,
+401/403 auth, 503 when Redis or the model store is unavailable.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import redis.exceptions
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from rodpump.wells import WellError
+
+log = logging.getLogger("rodpump.service")
+
+
+class ApiError(Exception):
+    """An error with its HTTP status, machine-readable code and, for bad input, the field."""
+
+    def __init__(self, status: int, code: str, message: str, field: str | None = None):
+        super().__init__(message)
+        self.status, self.code, self.message, self.field = status, code, message, field
+
+
+class NotFound(ApiError):
+    def __init__(self, what: str, ident: str):
+        super().__init__(404, "not_found", f"unknown {what} {ident!r}")
+
+
+class Unavailable(ApiError):
+    def __init__(self, part: str, message: str):
+        super().__init__(503, f"{part}_unavailable", message)
+
+
+def error_body(code: str, message: str, field: str | None = None) -> dict:
+    error = {"code": code, "message": message}
+    if field:
+        error["field"] = field
+    return {"error": error}
+
+
+def error_response(status: int, code: str, message: str, field: str | None = None, headers=None) -> JSONResponse:
+    return JSONResponse(error_body(code, message, field), status_code=status, headers=headers)
+
+
+def _field_path(loc) -> str:
+    """'body.rod_string.0.diameter_mm' -> 'rod_string[0].diameter_mm' (the location in the body)."""
+    parts = [str(p) for p in loc]
+    if parts and parts[0] in ("body", "query", "path", "header"):
+        source, parts = parts[0], parts[1:]
+    else:
+        source = "body"
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if p.isdigit() else (f".{p}" if text else p)
+    return text or source
+
+
+def install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ApiError)
+    async def _api_error(request: Request, exc: ApiError):
+        headers = {"WWW-Authenticate": "ApiKey"} if exc.status == 401 else None
+        return error_response(exc.status, exc.code, exc.message, exc.field, headers)
+
+    @app.exception_handler(WellError)
+    async def _well_error(request: Request, exc: WellError):
+        return error_response(422, "invalid_well", exc.message, exc.field)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError):
+        first = exc.errors()[0]
+        if first.get("type") == "json_invalid":
+            return error_response(422, "invalid_json", f"request body is not valid JSON: {first.get('msg')}", "body")
+        field = _field_path(first.get("loc", ()))
+        return error_response(422, "invalid_request", f"{field}: {first.get('msg')}", field)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
+        return error_response(exc.status_code, code, str(exc.detail))
+
+    @app.exception_handler(redis.exceptions.ConnectionError)
+    @app.exception_handler(redis.exceptions.TimeoutError)
+    async def _redis_down(request: Request, exc: Exception):
+        return error_response(503, "redis_unavailable", "the job store (Redis) is not reachable; retry shortly",
+                              headers={"Retry-After": "2"})
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception):
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return error_response(500, "internal_error", "internal error; it has been logged")

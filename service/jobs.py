@@ -1,0 +1,88 @@
+"""Enqueueing slow work on RQ and reading jobs back by id.
+
+The service names job functions by their import path (``worker.jobs.*``) and never imports the
+worker: the two meet only in Redis.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from redis import Redis
+from rq import Queue, Retry
+from rq.exceptions import NoSuchJobError
+from rq.job import Job
+from rq.registry import StartedJobRegistry
+
+from .errors import NotFound
+from .settings import Settings
+
+QUEUES = ("train", "invert", "simulate")
+
+
+def queue(redis: Redis, name: str) -> Queue:
+    return Queue(name, connection=redis)
+
+
+def enqueue(redis: Redis, settings: Settings, queue_name: str, func: str, *args, kind: str, timeout: int,
+            meta: dict | None = None) -> Job:
+    """Enqueue ``func`` (an import path) with explicit timeout, retries on worker death, and the
+    initial progress ``queued``."""
+    return queue(redis, queue_name).enqueue(
+        func, *args, job_timeout=timeout, result_ttl=settings.result_ttl_s, failure_ttl=settings.result_ttl_s,
+        retry=Retry(max=settings.job_retries) if settings.job_retries else None,
+        meta={"kind": kind, "progress": {"fraction": 0.0, "stage": "queued"}, **(meta or {})},
+        description=kind,
+    )
+
+
+def _iso(value: datetime | None) -> str | None:
+    return value.isoformat().replace("+00:00", "Z") if value else None
+
+
+def fetch_job(redis: Redis, job_id: str) -> Job:
+    try:
+        job = Job.fetch(job_id, connection=redis)
+    except NoSuchJobError:
+        raise NotFound("job", job_id) from None
+    if job.get_status() == "started" and job.origin:
+        # A worker may have died under it: let RQ retry or fail it once its heartbeat expired.
+        StartedJobRegistry(job.origin, connection=redis).cleanup()
+        job.refresh()
+    return job
+
+
+def _error(job: Job) -> dict:
+    if "error" in job.meta:
+        return job.meta["error"]
+    result = job.latest_result()
+    text = (result.exc_string if result is not None else None) or ""
+    last = text.strip().splitlines()[-1] if text.strip() else "job failed"
+    kind, _, message = last.partition(": ")
+    if "AbandonedJobError" in last:
+        return {"type": "AbandonedJobError", "message": "the worker running this job died; no retries left"}
+    return {"type": kind if message else "JobFailed", "message": message or last}
+
+
+def describe_job(job: Job) -> dict:
+    """The job as ``GET /v1/jobs/{id}`` shows it."""
+    status = job.get_status(refresh=False)
+    status = status.value if hasattr(status, "value") else str(status)
+    body = {
+        "job_id": job.id,
+        "kind": job.meta.get("kind"),
+        "queue": job.origin,
+        "status": status,
+        "progress": job.meta.get("progress", {"fraction": 0.0, "stage": status}),
+        "enqueued_at": _iso(job.enqueued_at),
+        "started_at": _iso(job.started_at),
+        "ended_at": _iso(job.ended_at),
+        "retries_left": job.retries_left,
+        "result": None,
+        "error": None,
+    }
+    if status == "finished":
+        body["result"] = job.return_value()
+    elif status == "failed":
+        body["error"] = _error(job)
+    return body

@@ -1,0 +1,54 @@
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, Query, Response
+
+from ..deps import AdminAccess, ReadAccess, RedisDep, WellId
+from ..schemas import WellOut, WellPage
+from ..services import list_wells, read_well, register_well
+
+router = APIRouter(prefix="/v1/wells", tags=["wells"])
+
+EXAMPLE = {
+    "name": "1# DXX11X179",
+    "pumping_unit": {"type": "belt", "sprocket_radius_m": 0.5},
+    "stroke_length_m": 5.8,
+    "strokes_per_minute": 2.1,
+    "rod_string": [
+        {"material": "carbon_fibre", "diameter_mm": 22, "length_m": 1100},
+        {"material": "steel", "diameter_mm": 22, "length_m": 830},
+    ],
+    "pump": {"plunger_diameter_mm": 63, "depth_m": 1930},
+    "submergence_m": 300,
+}
+
+
+@router.put("/{well_id}", response_model=WellOut)
+def put_well(
+    well_id: WellId,
+    response: Response,
+    redis: RedisDep,
+    _: AdminAccess,
+    body: Annotated[dict[str, Any], Body(examples=[EXAMPLE], description="well JSON; keys carry units")],
+) -> dict:
+    """Create or replace a well. Field units (in, ft, psi, ...) are accepted as key suffixes; the
+    answer is what was stored, in SI."""
+    stored, created = register_well(redis, well_id, body)
+    response.status_code = 201 if created else 200
+    return stored
+
+
+@router.get("/{well_id}", response_model=WellOut)
+def get_well(well_id: WellId, redis: RedisDep, _: ReadAccess) -> dict:
+    return read_well(redis, well_id)
+
+
+@router.get("", response_model=WellPage)
+def get_wells(
+    redis: RedisDep,
+    _: ReadAccess,
+    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+) -> dict:
+    return list_wells(redis, offset, limit)

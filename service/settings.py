@@ -1,0 +1,51 @@
+"""Service settings, from the environment (and an optional ``.env`` file).
+
+Every setting, its environment variable and default is listed in the README.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+ROLES = ("scada", "operator", "admin")
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_file=".env", env_file_encoding="utf-8", extra="ignore")
+
+    redis_url: str | None = Field(None, description="Redis to use; unset: `rodpump serve` starts its own")
+    model_dir: Path = Field(Path("models"), description="model store directory")
+    var_dir: Path = Field(Path("var"), description="embedded Redis data (append-only file) and logs")
+    api_keys: str = Field(
+        "", description="comma-separated key:role pairs (roles scada, operator, admin); empty: open"
+    )
+    workers: int = Field(2, ge=0, le=64, description="RQ worker processes `rodpump serve` starts")
+    max_body_bytes: int = Field(8 * 1024 * 1024, ge=1024, description="largest request body [bytes]")
+    max_simulation_cards: int = Field(400, ge=1, description="most cards one simulation job may make")
+    simulate_timeout_s: int = Field(300, ge=10, description="RQ timeout of a simulation job [s]")
+    job_retries: int = Field(2, ge=0, le=10, description="retries of a job whose worker died")
+    result_ttl_s: int = Field(7 * 24 * 3600, ge=60, description="how long finished job results are kept [s]")
+    job_monitoring_interval_s: int = Field(5, ge=1, description="worker heartbeat while a job runs [s]")
+
+    @field_validator("api_keys")
+    @classmethod
+    def _check_keys(cls, value: str) -> str:
+        for pair in filter(None, (p.strip() for p in value.split(","))):
+            key, _, role = pair.partition(":")
+            if not key or role not in ROLES:
+                raise ValueError(f"API_KEYS entries must be key:role with role in {ROLES}")
+        return value
+
+    def key_roles(self) -> dict[str, str]:
+        """API key -> role."""
+        pairs = (p.strip().partition(":") for p in self.api_keys.split(",") if p.strip())
+        return {key: role for key, _, role in pairs}
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,1 @@
+"""RQ workers: the slow work (simulation, training, production-rate inversion)."""

@@ -1,0 +1,80 @@
+"""RQ job functions. Each takes plain JSON-able arguments (a snapshot of the well as it was when
+the job was asked for), reports progress through ``job.meta["progress"]`` and returns a small
+JSON-able result. Re-running a job gives the same result (idempotent): results depend on the
+arguments and the seed only.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from rq import get_current_job
+
+from rodpump.solver import card_record, simulate_conditions
+from rodpump.wells import well_from_dict
+
+
+def report_progress(stage: str, fraction: float) -> None:
+    """Publish ``{"fraction", "stage"}`` on the running job (no-op outside a worker)."""
+    job = get_current_job()
+    if job is None:
+        return
+    job.meta["progress"] = {"fraction": round(float(min(max(fraction, 0.0), 1.0)), 3), "stage": stage}
+    job.save_meta()
+
+
+def reports_errors(func):
+    """Record a failing job's error type and message in its meta for the job API, then re-raise
+    so RQ marks it failed."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        try:
+            return func(*args, **kwargs)
+        except Exception as exc:
+            job = get_current_job()
+            if job is not None:
+                job.meta["error"] = {"type": type(exc).__name__, "message": str(exc)[:500]}
+                job.save_meta()
+            raise
+
+    return wrapper
+
+
+def simulation_severities(request: dict) -> tuple[list[str], np.ndarray]:
+    """Condition id and severity of every card a simulation request asks for, in order."""
+    ids = [c for c in request["conditions"] for _ in range(request["cards_per_condition"])]
+    low, high = request["severity"]
+    rng = np.random.default_rng(request["seed"])
+    return ids, rng.uniform(low, high, len(ids))
+
+
+@reports_errors
+def simulate_cards(well: dict, request: dict) -> dict:
+    """Simulated cards for chosen conditions: the result of ``POST /v1/wells/{id}/simulations``."""
+    report_progress("simulating", 0.0)
+    ids, severity = simulation_severities(request)
+    result = simulate_conditions(
+        well_from_dict(well), ids, severity, seed=request["seed"], points=request["points"],
+        on_stroke=lambda done, most: report_progress("simulating", 0.9 * done / most),
+    )
+    report_progress("summarising", 0.95)
+    cards = []
+    for i, cid in enumerate(ids):
+        record = card_record(result, i, cid, decimals=4)
+        record["severity"] = round(float(severity[i]), 6)
+        cards.append(record)
+    rates = np.array([c["liquid_rate_m3_per_day"] for c in cards])
+    report_progress("done", 1.0)
+    return {
+        "cards": cards,
+        "summary": {
+            "cards": len(cards),
+            "conditions": sorted(set(ids)),
+            "nodes": result.nodes,
+            "steps_per_stroke": result.steps_per_stroke,
+            "converged": int(result.converged.sum()),
+            "liquid_rate_m3_per_day": {"min": float(rates.min()), "max": float(rates.max())},
+        },
+    }

@@ -1,0 +1,39 @@
+"""``rodpump worker``: an RQ worker on the rodpump queues.
+
+Abandoned jobs (a worker killed mid-job) are bounded in time: the worker heartbeats a running job
+every ``job_monitoring_interval`` seconds with a TTL only a little longer (RQ's default adds 60 s),
+and idle workers run RQ's registry maintenance (which retries or fails expired jobs) every
+``MAINTENANCE_INTERVAL`` seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from redis import Redis
+from rq import Worker
+
+QUEUES = ("train", "invert", "simulate")  # the names the service enqueues on
+HEARTBEAT_MARGIN = 10  # [s] a running job's heartbeat TTL beyond the monitoring interval
+MAINTENANCE_INTERVAL = 10  # [s]
+WORKER_TTL = 30  # [s] also bounds how long an idle worker blocks before maintenance
+
+
+class RodpumpWorker(Worker):
+    """RQ's forking worker with a short, bounded heartbeat TTL for running jobs."""
+
+    def get_heartbeat_ttl(self, job, working_time: float = 0.0) -> int:
+        if job.timeout and job.timeout > 0:
+            remaining = job.timeout - working_time
+            return int(min(remaining, self.job_monitoring_interval)) + HEARTBEAT_MARGIN
+        return self.job_monitoring_interval + HEARTBEAT_MARGIN
+
+
+def run_worker(redis_url: str, queues: list[str], monitoring_interval: int = 5, burst: bool = False) -> bool:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(levelname)s %(message)s")
+    connection = Redis.from_url(redis_url)
+    worker = RodpumpWorker(
+        queues, connection=connection, job_monitoring_interval=monitoring_interval,
+        maintenance_interval=MAINTENANCE_INTERVAL, worker_ttl=WORKER_TTL,
+    )
+    return worker.work(burst=burst, logging_level="INFO")
