@@ -69,7 +69,7 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(WellError)
     async def _well_error(request: Request, exc: WellError):
-        return error_response(422, "invalid_well", exc.message, exc.field)
+        return error_response(422, "invalid_well", str(exc), exc.field)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):

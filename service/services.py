@@ -63,7 +63,8 @@ def start_simulation(redis: Redis, settings: Settings, well_id: str, request: Si
     if cards > settings.max_simulation_cards:
         raise ApiError(
             422, "too_many_cards",
-            f"{cards} cards requested ({len(request.conditions)} conditions x {request.cards_per_condition}); "
+            f"cards_per_condition: {cards} cards requested ({len(request.conditions)} conditions x "
+            f"{request.cards_per_condition}); "
             f"at most {settings.max_simulation_cards} per job",
             "cards_per_condition",
         )

@@ -1,0 +1,131 @@
+"""Bad input gets the documented status and a JSON error naming the field, never a 500; and a
+rejected request leaves what was stored untouched."""
+
+import json
+
+import pytest
+
+from .conftest import WELL_01
+
+GOOD = json.loads(WELL_01)
+
+
+def well_with(change):
+    data = json.loads(WELL_01)
+    change(data)
+    return data
+
+
+def assert_error(response, status, field=None, code=None):
+    assert response.status_code == status, response.text
+    body = response.json()
+    assert set(body) == {"error"}
+    error = body["error"]
+    assert error["message"] and "Traceback" not in error["message"]
+    if field is not None:
+        assert error.get("field") == field, error
+        assert field in error["message"] or field == "body"
+    if code is not None:
+        assert error["code"] == code
+
+
+BAD_WELLS = [
+    ("rod string too short", lambda d: d["rod_string"][1].update(length_m=100), "rod_string"),
+    ("unknown material", lambda d: d["rod_string"][0].update(material="wood"), "rod_string[0].material"),
+    ("negative diameter", lambda d: d["rod_string"][0].update(diameter_mm=-1), "rod_string[0].diameter_mm"),
+    ("absurd diameter", lambda d: d["rod_string"][0].update(diameter_mm=900), "rod_string[0].diameter_mm"),
+    ("zero plunger", lambda d: d["pump"].update(plunger_diameter_mm=0), "pump.plunger_diameter_mm"),
+    ("absurd depth", lambda d: (d["pump"].update(depth_m=99999)), "pump.depth_m"),
+    ("string for a number", lambda d: d.update(strokes_per_minute="fast"), "strokes_per_minute"),
+    ("boolean for a number", lambda d: d.update(stroke_length_m=True), "stroke_length_m"),
+    ("missing stroke", lambda d: d.pop("stroke_length_m"), "stroke_length"),
+    ("unknown unit", lambda d: d.update(stroke_length_cubit=3), "stroke_length_cubit"),
+    ("extra field", lambda d: d.update(colour="red"), "colour"),
+    ("extra nested field", lambda d: d["pump"].update(brand="acme"), "pump.brand"),
+    ("unknown unit type", lambda d: d["pumping_unit"].update(type="hydraulic"), "pumping_unit.type"),
+    ("unknown designation", lambda d: d.update(pumping_unit={"type": "beam", "designation": "X-1"}),
+     "pumping_unit.designation"),
+    ("rod string not a list", lambda d: d.update(rod_string={"a": 1}), "rod_string"),
+    ("missing pump", lambda d: d.pop("pump"), "pump"),
+    ("submergence below pump", lambda d: d.update(submergence_m=3000), "submergence"),
+    ("NaN-like huge speed", lambda d: d.update(strokes_per_minute=1e9), "strokes_per_minute"),
+    ("negative damping", lambda d: d.update(damping=-0.1), "damping"),
+]
+
+
+@pytest.mark.parametrize("what, change, field", BAD_WELLS, ids=[b[0] for b in BAD_WELLS])
+def test_bad_wells_are_refused_and_nothing_is_stored(http, what, change, field):
+    well_id = "bad-" + what.replace(" ", "-")
+    assert_error(http.put(f"/v1/wells/{well_id}", json=well_with(change)), 422, field, "invalid_well")
+    assert_error(http.get(f"/v1/wells/{well_id}"), 404, code="not_found")
+
+
+def test_a_bad_replacement_keeps_the_stored_well(http):
+    assert http.put("/v1/wells/keep-me", json=GOOD).status_code in (200, 201)
+    before = http.get("/v1/wells/keep-me").json()
+    assert_error(http.put("/v1/wells/keep-me", json=well_with(lambda d: d.update(damping=-1))), 422, "damping")
+    assert http.get("/v1/wells/keep-me").json() == before
+
+
+def test_malformed_json(http):
+    r = http.put("/v1/wells/x1", content=b'{"name": ', headers={"content-type": "application/json"})
+    assert_error(r, 422, "body", "invalid_json")
+
+
+def test_body_not_an_object(http):
+    assert_error(http.put("/v1/wells/x2", json=[1, 2, 3]), 422, code="invalid_request")
+
+
+def test_oversize_body(http):
+    huge = b'{"name": "' + b"x" * (9 * 1024 * 1024) + b'"}'
+    assert_error(http.put("/v1/wells/x3", content=huge, headers={"content-type": "application/json"}), 413,
+                 code="body_too_large")
+
+
+def test_oversize_chunked_body(http):
+    def chunks():
+        for _ in range(10):
+            yield b"x" * (1024 * 1024)
+
+    r = http.put("/v1/wells/x4", content=chunks(), headers={"content-type": "application/json"})
+    assert_error(r, 413, code="body_too_large")
+
+
+def test_bad_well_id(http):
+    assert_error(http.put("/v1/wells/bad id!", json=GOOD), 422, "well_id", "invalid_request")
+
+
+def test_unknown_ids(http):
+    assert_error(http.get("/v1/wells/no-such-well"), 404, code="not_found")
+    assert_error(http.get("/v1/jobs/0000-no-such-job"), 404, code="not_found")
+    assert_error(http.post("/v1/wells/no-such-well/simulations", json={}), 404, code="not_found")
+    assert_error(http.get("/v1/nothing-here"), 404)
+
+
+def test_wrong_method(http):
+    assert_error(http.delete("/healthz"), 405, code="method_not_allowed")
+
+
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ({"conditions": ["normal", "broken_pump"]}, "conditions[1]"),
+        ({"conditions": []}, "conditions"),
+        ({"cards_per_condition": 0}, "cards_per_condition"),
+        ({"cards_per_condition": "many"}, "cards_per_condition"),
+        ({"cards_per_condition": 100}, "cards_per_condition"),  # 16 x 100 cards > the job limit
+        ({"severity": [0.8, 0.2]}, "severity"),
+        ({"severity": [0, 2]}, "severity"),
+        ({"points": 5}, "points"),
+        ({"seed": -1}, "seed"),
+        ({"speed": 3}, "speed"),
+    ],
+)
+def test_bad_simulation_requests(http, body, field):
+    assert http.put("/v1/wells/sim-bad", json=GOOD).status_code in (200, 201)
+    assert_error(http.post("/v1/wells/sim-bad/simulations", json=body), 422, field)
+
+
+def test_bad_paging(http):
+    assert_error(http.get("/v1/wells", params={"limit": 0}), 422, "limit")
+    assert_error(http.get("/v1/wells", params={"offset": "first"}), 422, "offset")
