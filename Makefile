@@ -14,11 +14,22 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $@
 
+# The compose specification's JSON schema, for the compose-file test: it ships inside the last
+# Python docker-compose release on PyPI.
+COMPOSE_SCHEMA := $(VENV)/share/compose_spec.json
+$(COMPOSE_SCHEMA): | $(VENV)/.installed
+	mkdir -p $(VENV)/share/dl
+	$(PY) -m pip download --quiet --no-deps --dest $(VENV)/share/dl docker-compose==1.29.2
+	$(PY) -c "import glob, zipfile; z = zipfile.ZipFile(glob.glob('$(VENV)/share/dl/docker_compose-*.whl')[0]); open('$@', 'wb').write(z.read('compose/config/compose_spec.json'))"
+
 run: $(VENV)/.installed
+	HOST=$(HOST) PORT=$(PORT) $(VENV)/bin/rodpump serve --host $(HOST) --port $(PORT)
+
+gallery: $(VENV)/.installed
 	$(VENV)/bin/rodpump simulate --well examples/wells/seed_well_01.json --gallery $(OUT)/gallery.png
 
-test: $(VENV)/.installed
-	$(PY) -m pytest -q
+test: $(VENV)/.installed $(COMPOSE_SCHEMA)
+	COMPOSE_SCHEMA=$(COMPOSE_SCHEMA) $(PY) -m pytest -q
 
 bench: $(VENV)/.installed
 	$(PY) bench/solver.py

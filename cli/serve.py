@@ -37,6 +37,34 @@ def find_redis_server() -> str | None:
     return str(bundled) if bundled.exists() else None
 
 
+def process_tree(pid: int) -> list[int]:
+    """All descendants of ``pid`` (children, their children ...), read from /proc. RQ's work
+    horses start sessions of their own, so signalling a worker's process group misses them."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found: list[int] = []
+    frontier = {pid}
+    while frontier:
+        children = {child for child, parent in parents.items() if parent in frontier} - set(found)
+        found.extend(sorted(children))
+        frontier = children
+    return found
+
+
+def kill_tree(pid: int) -> None:
+    """SIGKILL a process and all its descendants."""
+    for target in [*process_tree(pid), pid]:
+        try:
+            os.kill(target, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -147,7 +175,7 @@ class Stack:
                 self._signal_group(process, signal.SIGTERM)
         _wait(lambda: all(p.poll() is not None for p in children), max(0.5, deadline + 1.0 - time.monotonic()))
         for process in children:
-            self._signal_group(process, signal.SIGKILL)  # the work horses of killed workers, too
+            kill_tree(process.pid)  # whatever is left, work horses included
             if process.poll() is None:
                 process.wait(timeout=2)
         if self.redis is not None and self.redis.poll() is None:

@@ -14,7 +14,7 @@ import httpx
 import pytest
 from redis import Redis
 
-from cli.serve import find_redis_server, free_port
+from cli.serve import find_redis_server, free_port, kill_tree
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -91,8 +91,8 @@ class WorkerProcess:
         )
 
     def kill_hard(self):
-        """SIGKILL the worker and its work horse (a machine dying under it)."""
-        os.killpg(self.process.pid, signal.SIGKILL)
+        """SIGKILL the worker and its work horse at once (a machine dying under it)."""
+        kill_tree(self.process.pid)
         self.process.wait(timeout=10)
 
     def stop(self):
@@ -108,6 +108,7 @@ class WorkerProcess:
 class ApiProcess:
     def __init__(self, redis_url: str, log: Path, model_dir: Path, **env):
         self.port = free_port()
+        self.log = log
         self.url = f"http://127.0.0.1:{self.port}"
         self.process = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "service.asgi:app", "--host", "127.0.0.1", "--port", str(self.port),

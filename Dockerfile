@@ -1,0 +1,21 @@
+# One image for the API and the workers (docker-compose.yml runs both).
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    MODEL_DIR=/data/models
+
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY rodpump ./rodpump
+COPY cli ./cli
+COPY service ./service
+COPY worker ./worker
+RUN pip install --no-cache-dir . \
+    && useradd --create-home --uid 1000 rodpump \
+    && mkdir -p /data/models \
+    && chown -R rodpump /data
+
+USER rodpump
+EXPOSE 8000
+CMD ["uvicorn", "service.asgi:app", "--host", "0.0.0.0", "--port", "8000", "--no-access-log"]

@@ -1,0 +1,59 @@
+"""API keys and roles: scada posts cards, operator reads/trains/inverts/simulates, admin writes wells."""
+
+import json
+
+import httpx
+import pytest
+
+from .conftest import WELL_01, ApiProcess
+
+KEYS = {"scada": "k-scada-test", "operator": "k-operator-test", "admin": "k-admin-test"}
+
+
+@pytest.fixture(scope="module")
+def secured(redis_server, tmp_path_factory):
+    logs = tmp_path_factory.mktemp("auth")
+    app = ApiProcess(redis_server.url, logs / "api.log", logs / "models",
+                     API_KEYS=",".join(f"{key}:{role}" for role, key in KEYS.items()))
+    yield app
+    app.stop()
+
+
+def call(app, method, path, role=None, bearer=False, **kwargs):
+    headers = {}
+    if role is not None:
+        key = KEYS.get(role, role)
+        headers = {"Authorization": f"Bearer {key}"} if bearer else {"X-API-Key": key}
+    return httpx.request(method, app.url + path, headers=headers, timeout=20, **kwargs)
+
+
+def test_missing_and_unknown_keys_are_401(secured):
+    for role in (None, "not-a-key"):
+        r = call(secured, "GET", "/v1/wells", role)
+        assert r.status_code == 401
+        assert r.json()["error"]["code"] == "unauthenticated"
+
+
+def test_roles(secured):
+    well = json.loads(WELL_01)
+    assert call(secured, "PUT", "/v1/wells/auth-w", "operator", json=well).status_code == 403
+    assert call(secured, "PUT", "/v1/wells/auth-w", "scada", json=well).status_code == 403
+    assert call(secured, "PUT", "/v1/wells/auth-w", "admin", json=well).status_code in (200, 201)
+    assert call(secured, "GET", "/v1/wells/auth-w", "operator").status_code == 200
+    assert call(secured, "GET", "/v1/wells/auth-w", "admin", bearer=True).status_code == 200
+    r = call(secured, "GET", "/v1/wells/auth-w", "scada")
+    assert r.status_code == 403 and "scada" in r.json()["error"]["message"]
+    assert call(secured, "POST", "/v1/wells/auth-w/simulations", "scada", json={}).status_code == 403
+    assert call(secured, "POST", "/v1/wells/auth-w/simulations", "operator",
+                json={"conditions": ["normal"]}).status_code == 202
+
+
+def test_health_and_metrics_need_no_key(secured):
+    assert call(secured, "GET", "/healthz").status_code == 200
+    assert call(secured, "GET", "/readyz").status_code == 200
+    assert call(secured, "GET", "/metrics").status_code == 200
+
+
+def test_open_mode_is_announced_loudly(api, secured):
+    assert "NO API KEYS CONFIGURED" in api.log.read_text()
+    assert "NO API KEYS CONFIGURED" not in secured.log.read_text()

@@ -1,0 +1,149 @@
+"""Redis going away, a worker dying mid-job, and the service's own start and stop."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+
+from cli.serve import free_port, process_tree
+
+from .conftest import ROOT, WELL_01, ApiProcess, RedisProcess, WorkerProcess, poll_job, wait_for
+
+
+@pytest.fixture()
+def own_redis(tmp_path):
+    server = RedisProcess(tmp_path)
+    server.start()
+    yield server
+    server.stop()
+
+
+def test_redis_outage_gives_503_and_recovers_without_loss(own_redis, tmp_path):
+    api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models")
+    try:
+        with httpx.Client(base_url=api.url, timeout=20) as http:
+            assert http.put("/v1/wells/survivor", json=json.loads(WELL_01)).status_code == 201
+            stored = http.get("/v1/wells/survivor").json()
+            own_redis.stop()
+            ready = http.get("/readyz")
+            assert ready.status_code == 503
+            assert ready.json()["checks"]["redis"].startswith("unreachable")
+            assert ready.json()["checks"]["model_store"] == "ok"
+            for call in (lambda: http.get("/v1/wells/survivor"), lambda: http.get("/v1/wells"),
+                         lambda: http.put("/v1/wells/other", json=json.loads(WELL_01)),
+                         lambda: http.get("/v1/jobs/some-job")):
+                r = call()
+                assert r.status_code == 503, r.text
+                assert r.json()["error"]["code"] == "redis_unavailable"
+            assert http.get("/healthz").status_code == 200  # the process itself is fine
+            own_redis.start()
+            wait_for(lambda: http.get("/readyz").status_code == 200, 20, 0.2, "recovery")
+            assert http.get("/v1/wells/survivor").json() == stored
+    finally:
+        api.stop()
+
+
+def slow_simulation(http, well_id):
+    """A simulation job that runs for several seconds: a very slow well, many cards."""
+    data = json.loads(WELL_01)
+    data["strokes_per_minute"] = 0.3
+    assert http.put(f"/v1/wells/{well_id}", json=data).status_code in (200, 201)
+    reply = http.post(f"/v1/wells/{well_id}/simulations",
+                      json={"conditions": ["normal", "gas_influence"], "cards_per_condition": 200, "seed": 5})
+    assert reply.status_code == 202
+    return reply.json()["job_id"]
+
+
+def test_killed_worker_job_is_retried_by_another(own_redis, tmp_path):
+    api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models")
+    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log")
+    second = None
+    try:
+        with httpx.Client(base_url=api.url, timeout=20) as http:
+            job_id = slow_simulation(http, "slow")
+            poll_job(http, job_id, 60, until=("started",))
+            time.sleep(1.0)
+            first.kill_hard()
+            killed_at = time.monotonic()
+            second = WorkerProcess(own_redis.url, tmp_path / "worker2.log")
+            job = poll_job(http, job_id, 120)
+            elapsed = time.monotonic() - killed_at
+            assert job["status"] == "finished", job
+            assert job["retries_left"] == 1  # one retry was spent on the dead worker's attempt
+            assert len(job["result"]["cards"]) == 400
+            assert elapsed < 90, f"abandoned job took {elapsed:.0f} s to recover"
+    finally:
+        for w in (first, second):
+            if w is not None:
+                w.stop()
+        api.stop()
+
+
+def test_abandoned_job_without_retries_fails_in_bounded_time(own_redis, tmp_path):
+    api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models", JOB_RETRIES="0")
+    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log")
+    try:
+        with httpx.Client(base_url=api.url, timeout=20) as http:
+            job_id = slow_simulation(http, "slow-once")
+            poll_job(http, job_id, 60, until=("started",))
+            first.kill_hard()
+            killed_at = time.monotonic()
+            job = poll_job(http, job_id, 90)  # reading the job lets RQ expire it; no worker needed
+            assert job["status"] == "failed"
+            assert job["error"]["type"] == "AbandonedJobError"
+            assert time.monotonic() - killed_at < 60
+    finally:
+        first.stop()
+        api.stop()
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM])
+def test_serve_starts_and_stops_cleanly(tmp_path, stop_signal):
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k not in ("REDIS_URL", "API_KEYS")}
+    env.update(VAR_DIR=str(tmp_path / "var"), MODEL_DIR=str(tmp_path / "models"), WORKERS="2", PYTHONUNBUFFERED="1")
+    started = time.monotonic()
+    serve = subprocess.Popen([sys.executable, "-m", "cli", "serve", "--port", str(port)], cwd=ROOT, env=env,
+                             stdout=(tmp_path / "serve.log").open("wb"), stderr=subprocess.STDOUT)
+    try:
+        url = f"http://127.0.0.1:{port}"
+
+        def ready():
+            try:
+                return httpx.get(url + "/readyz", timeout=0.5).status_code == 200
+            except httpx.HTTPError:
+                return False
+
+        wait_for(ready, 15, 0.2, "rodpump serve")
+        assert time.monotonic() - started < 15
+        assert f"API at {url}" in (tmp_path / "serve.log").read_text()
+        assert httpx.put(url + "/v1/wells/w", json=json.loads(WELL_01)).status_code == 201
+        children = process_tree(serve.pid)
+        assert len(children) >= 4  # redis, two workers, the API
+        stop_at = time.monotonic()
+        serve.send_signal(stop_signal)
+        serve.wait(timeout=15)
+        assert time.monotonic() - stop_at < 10
+        assert serve.returncode == 0
+        time.sleep(0.3)
+        alive = [pid for pid in children if _alive(pid)]
+        assert alive == [], f"left behind: {alive}"
+        assert (tmp_path / "var" / "redis" / "appendonlydir").is_dir()
+    finally:
+        if serve.poll() is None:
+            serve.kill()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not reaped) counts as gone
+    state = subprocess.run(["ps", "-o", "stat=", "-p", str(pid)], capture_output=True, text=True).stdout.strip()
+    return bool(state) and not state.startswith("Z")
