@@ -26,7 +26,7 @@ def compose_schema():
 
 
 def test_compose_file_follows_the_specification():
-    jsonschema.validate(COMPOSE, compose_schema())
+    jsonschema.Draft201909Validator(compose_schema()).validate(COMPOSE)
 
 
 def test_services_are_wired_as_designed():
