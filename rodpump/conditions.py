@@ -18,12 +18,12 @@ top_pump_bump                overtravel past the top stop [m]                   
 bottom_pump_bump             overtravel past the bottom stop [m]                 0.05 -> 0.4
 pump_sticking                sticking point / free plunger stroke                0.02 -> 0.3
 rod_parting                  depth of the break / string length                  0.95 -> 0.1
-tubing_leak                  hole depth / pump depth; share of lift lost         0.1 -> 0.95;
-                                                                                 0.3 -> 1
+tubing_leak                  hole depth / pump depth; share of lift lost         0.3 -> 0.8;
+                                                                                 0.5 -> 0.75
 plunger_out_of_barrel        S_ob / free plunger stroke                          0.95 -> 0.7
-heavy_oil                    liquid viscosity [Pa s]                             0.1 -> 5
-sand_production              impulse amplitude / Fo; impulses per stroke         0.02 -> 0.15;
-                                                                                 3 -> 20
+heavy_oil                    liquid viscosity [Pa s]                             0.3 -> 5
+sand_production              impulse amplitude / Fo; impulses per stroke         0.05 -> 0.2;
+                                                                                 4 -> 20
 ===========================  ==================================================  =============
 
 Sticking is limited to the lower 30 % of the plunger's stroke: stuck higher, the string would go
@@ -33,6 +33,12 @@ string a 1 cm tag is invisible at the surface (the string stretches metres). Val
 1.0 rather than 0.4: with a stiff liquid the loading and unloading take centimetres of plunger
 travel, so a leak rounds the card's corners only once it rivals the plunger's displacement rate
 (the valve opens when A_p v_p = zeta (p_d - p_s)); above about pi/2 it never opens (failure).
+
+Ranges are also narrowed where the physics makes two conditions one at the surface: a tubing leak
+losing all the lift is a travelling-valve failure to the polished rod (both carry no fluid
+load), so the share of lift lost stays at 0.5 -> 0.75 (15 % to 60 % of Fo with the hole depth);
+heavy oil starts at 0.3 Pa s and sand impulses at 5 % of Fo, where they first stand out of a
+load cell's noise and the operating point's own variation.
 """
 
 from __future__ import annotations
@@ -72,11 +78,11 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition(11, "pump_sticking", "pump sticking", {"stick_fraction": (0.02, 0.3)}, {}, produces=False),
     Condition(12, "rod_parting", "rod parting", {"parting_fraction": (0.95, 0.1)}, {}, produces=False),
     Condition(13, "tubing_leak", "tubing leakage",
-              {"tubing_leak_depth": (0.1, 0.95), "tubing_leak_share": (0.3, 1.0)}, {}, produces=False),
+              {"tubing_leak_depth": (0.3, 0.8), "tubing_leak_share": (0.5, 0.75)}, {}, produces=False),
     Condition(14, "plunger_out_of_barrel", "POB", {"out_of_barrel_fraction": (0.95, 0.7)}, {}),
-    Condition(15, "heavy_oil", "heavy oil effect", {"viscosity": (0.1, 5.0)}, {}),
+    Condition(15, "heavy_oil", "heavy oil effect", {"viscosity": (0.3, 5.0)}, {}),
     Condition(16, "sand_production", "sand production",
-              {"sand_amplitude": (0.02, 0.15), "sand_count": (3, 20)}, {}),
+              {"sand_amplitude": (0.05, 0.2), "sand_count": (4, 20)}, {}),
 )
 
 CONDITION_IDS: tuple[str, ...] = tuple(c.id for c in CONDITIONS)

@@ -1,0 +1,107 @@
+"""Training and test sets: cards simulated near a well's operating point (the seed's method,
+section 3.1.2), with measurement realism.
+
+Operating-point perturbation and measurement error are data (the tables below); a ``spread``
+factor widens the perturbation (validation sets use a wider one than training sets, the accuracy
+benchmark 1.5 x).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .cards import prepare_card
+from .conditions import CONDITION_IDS, fault_parameters
+from .solver import Perturbation, simulate
+from .wells import Well
+
+#: Half-widths of the uniform perturbation of the operating point, as fractions of the well's
+#: value (Perturbation fields): speed and stroke as a controller varies them, submergence as the
+#: fluid level moves, fluid density with water cut, damping as the least known parameter, pump
+#: depth as the uncertainty of the string's length.
+OPERATING_POINT_SPREAD: dict[str, float] = {
+    "speed": 0.05, "stroke": 0.03, "submergence": 0.2, "fluid_density": 0.03, "damping": 0.3, "pump_depth": 0.02,
+}
+
+#: Measurement error of a load cell and its controller: white load noise (fraction of Fo), offset
+#: (fraction of F_smax), gain error (fraction), the number of samples per card.
+MEASUREMENT_ERROR: dict[str, float] = {"noise": 0.005, "offset": 0.02, "gain": 0.02, "points_min": 100, "points_max": 400}
+
+PREPARED_POINTS = 200  # samples per card after preparation (features are taken on these)
+
+
+@dataclass(frozen=True)
+class CardSet:
+    """Prepared cards (B, 200) with their labels: ``position`` [m], ``load`` [N], ``condition``
+    ids, ``severity`` [0-1]; ``liquid_rate`` [m3/d] and ``fillage`` from the simulator."""
+
+    position: np.ndarray
+    load: np.ndarray
+    condition: np.ndarray
+    severity: np.ndarray
+    liquid_rate: np.ndarray
+    fillage: np.ndarray
+
+
+def perturbation(size: int, rng: np.random.Generator, spread: float = 1.0) -> Perturbation:
+    """Uniform perturbation of the operating point, ``spread`` times OPERATING_POINT_SPREAD."""
+    return Perturbation(**{
+        name: 1.0 + rng.uniform(-width * spread, width * spread, size)
+        for name, width in OPERATING_POINT_SPREAD.items()
+    })
+
+
+def measure(position: np.ndarray, load: np.ndarray, fluid_load: float, static_load_max: float,
+            rng: np.random.Generator, error: dict[str, float] = MEASUREMENT_ERROR) -> tuple[list, list]:
+    """What a controller would report for simulated cards: gain and offset error, noise, a random
+    number of samples and a random start phase (ragged lists of arrays)."""
+    n = position.shape[0]
+    gain = 1 + rng.uniform(-error["gain"], error["gain"], n)[:, None]
+    offset = rng.uniform(-error["offset"], error["offset"], n)[:, None] * static_load_max
+    measured = load * gain + offset + rng.normal(0.0, error["noise"] * fluid_load, load.shape)
+    positions, loads = [], []
+    phase = np.arange(position.shape[1]) / position.shape[1]
+    for i in range(n):
+        points = int(rng.integers(error["points_min"], error["points_max"] + 1))
+        start = rng.uniform(0, 1)
+        t = (start + np.arange(points) / points) % 1.0
+        positions.append(np.interp(t, phase, position[i], period=1.0))
+        loads.append(np.interp(t, phase, measured[i], period=1.0))
+    return positions, loads
+
+
+def simulated_card_set(
+    well: Well,
+    per_condition: int,
+    seed: int,
+    spread: float = 1.0,
+    conditions: Sequence[str] = CONDITION_IDS,
+    error: dict[str, float] | None = MEASUREMENT_ERROR,
+    on_progress: Callable[[float], None] | None = None,
+) -> CardSet:
+    """``per_condition`` cards of each condition near the well's operating point: severities
+    uniform over each condition's range, each card with its own perturbation, then measured and
+    prepared as a field card would be."""
+    rng = np.random.default_rng(seed)
+    ids = [c for c in conditions for _ in range(per_condition)]
+    severity = rng.uniform(0.0, 1.0, len(ids))
+    faults = fault_parameters(ids, severity, rng)
+    result = simulate(well, faults, perturbation(len(ids), rng, spread), points=400,
+                      on_stroke=(lambda done, most: on_progress(done / most)) if on_progress else None)
+    if error is None:
+        positions, loads = list(result.position), list(result.load)
+    else:
+        positions, loads = measure(result.position, result.load, well.fluid_load,
+                                   well.buoyant_rod_weight + well.fluid_load, rng, error)
+    prepared = [prepare_card(x, f, points=PREPARED_POINTS) for x, f in zip(positions, loads)]
+    return CardSet(
+        position=np.array([p[0] for p in prepared]),
+        load=np.array([p[1] for p in prepared]),
+        condition=np.array(ids),
+        severity=severity,
+        liquid_rate=result.liquid_rate,
+        fillage=result.fillage,
+    )
