@@ -78,3 +78,22 @@ def simulate_cards(well: dict, request: dict) -> dict:
             "liquid_rate_m3_per_day": {"min": float(rates.min()), "max": float(rates.max())},
         },
     }
+
+
+@reports_errors
+def train_model(well: dict, well_id: str, options: dict) -> dict:
+    """Simulate a training set near the well's operating point, train and compare the candidate
+    classifiers, export the best to ONNX, verify the export, store and activate it
+    (``POST /v1/wells/{id}/models``)."""
+    from modelstore import ModelStore  # noqa: PLC0415
+    from service.settings import get_settings  # noqa: PLC0415 - settings only: MODEL_DIR
+
+    from .training import train_and_store  # noqa: PLC0415
+
+    report_progress("simulating", 0.0)
+    store = ModelStore(get_settings().model_dir)
+    return train_and_store(
+        well_from_dict(well), store, well_id,
+        per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
+        optimise=options.get("optimise", False), progress=report_progress,
+    )

@@ -1,0 +1,127 @@
+"""The model store: files shared by the workers (who write models) and the API (which serves
+them). Layout::
+
+    <root>/<well_id>/<version>/model.onnx
+    <root>/<well_id>/<version>/meta.json
+    <root>/<well_id>/ACTIVE              the active version's name
+    <root>/fleet/...                     the fleet model, the same way
+
+A version is written into a temporary directory and renamed into place, so a reader never sees
+half a model; the ACTIVE pointer is replaced atomically (write a temporary file, fsync, rename).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+FLEET = "fleet"
+ACTIVE = "ACTIVE"
+VERSION_PATTERN = re.compile(r"^v\d{4}$")
+
+
+class ModelStoreError(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class ModelVersion:
+    well_id: str
+    version: str
+    path: Path
+    meta: dict
+
+    @property
+    def onnx_path(self) -> Path:
+        return self.path / "model.onnx"
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class ModelStore:
+    def __init__(self, root: Path | str):
+        self.root = Path(root)
+
+    def well_dir(self, well_id: str) -> Path:
+        return self.root / well_id
+
+    def versions(self, well_id: str) -> list[str]:
+        base = self.well_dir(well_id)
+        if not base.is_dir():
+            return []
+        return sorted(p.name for p in base.iterdir() if p.is_dir() and VERSION_PATTERN.match(p.name))
+
+    def write_version(self, well_id: str, onnx_bytes: bytes, meta: dict) -> ModelVersion:
+        """Write a new version (model.onnx + meta.json) atomically; it is not activated."""
+        base = self.well_dir(well_id)
+        base.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=base, prefix=".staging-"))
+        try:
+            (staging / "model.onnx").write_bytes(onnx_bytes)
+            for name in ("model.onnx",):
+                with open(staging / name, "rb") as handle:
+                    os.fsync(handle.fileno())
+            for _ in range(100):  # another writer may take a version number first
+                existing = self.versions(well_id)
+                version = f"v{int(existing[-1][1:]) + 1 if existing else 1:04d}"
+                full_meta = {**meta, "well_id": well_id, "version": version, "created_at": time.time()}
+                (staging / "meta.json").write_text(json.dumps(full_meta, indent=1))
+                try:
+                    os.rename(staging, base / version)
+                except OSError:
+                    continue
+                _fsync_dir(base)
+                return ModelVersion(well_id, version, base / version, full_meta)
+            raise ModelStoreError("could not allocate a version number")
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+
+    def load(self, well_id: str, version: str) -> ModelVersion:
+        path = self.well_dir(well_id) / version
+        meta_path = path / "meta.json"
+        if not VERSION_PATTERN.match(version) or not meta_path.exists():
+            raise ModelStoreError(f"no model version {version!r} for {well_id!r}")
+        return ModelVersion(well_id, version, path, json.loads(meta_path.read_text()))
+
+    def activate(self, well_id: str, version: str) -> None:
+        self.load(well_id, version)  # must exist
+        _atomic_write(self.well_dir(well_id) / ACTIVE, version.encode())
+
+    def active_version(self, well_id: str) -> str | None:
+        try:
+            text = (self.well_dir(well_id) / ACTIVE).read_text().strip()
+        except FileNotFoundError:
+            return None
+        return text or None
+
+    def active(self, well_id: str) -> ModelVersion | None:
+        version = self.active_version(well_id)
+        return self.load(well_id, version) if version else None

@@ -1,0 +1,397 @@
+"""Per-well and fleet classifiers (seed section 3.1): BPNN, ELM and SVM on card features, the
+genetic-algorithm option of section 3.1.3, ONNX export and its verification.
+
+Every model takes a float32 feature matrix ``features`` (B, k) and gives ``label`` (B,) int64
+class indices into :data:`rodpump.conditions.CONDITION_IDS` and ``probabilities`` (B, 16).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+from sklearn.neural_network import MLPClassifier
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC
+
+from rodpump.conditions import CONDITION_IDS
+
+CLASSIFIERS = ("bpnn", "elm", "svm")
+HIDDEN_UNITS = 30  # seed section 3.1.3: one hidden layer of 30
+N_CLASSES = len(CONDITION_IDS)
+LABEL_TOLERANCE = 0  # ONNX labels must equal the in-memory model's on every validation card
+PROBABILITY_TOLERANCE = 1e-4
+
+
+class ExportMismatch(RuntimeError):
+    """The ONNX model does not reproduce the in-memory model; nothing may be activated."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The extreme learning machine (Huang et al. 2006): random hidden layer, least-squares output.
+
+
+@dataclass
+class ELM:
+    """Single-hidden-layer ELM with sigmoid units; output weights by ridge least squares on
+    one-hot targets; probabilities by a softmax of the outputs with a fitted scale."""
+
+    hidden: int = HIDDEN_UNITS
+    ridge: float = 1e-3
+    weight_scale: float = 1.0
+    random_state: int = 0
+    input_weights: np.ndarray | None = None  # (k, hidden); given: used as is (the GA sets them)
+    input_bias: np.ndarray | None = None
+    mean_: np.ndarray = field(init=False, default=None)
+    scale_: np.ndarray = field(init=False, default=None)
+    beta_: np.ndarray = field(init=False, default=None)
+    temperature_: float = field(init=False, default=1.0)
+
+    def _hidden(self, X):
+        Z = ((X - self.mean_) / self.scale_) @ self.W_ + self.b_
+        return 1.0 / (1.0 + np.exp(-Z))
+
+    def fit(self, X, y):
+        X = np.asarray(X, dtype=float)
+        self.mean_ = X.mean(axis=0)
+        self.scale_ = np.where(X.std(axis=0) > 0, X.std(axis=0), 1.0)
+        rng = np.random.default_rng(self.random_state)
+        k = X.shape[1]
+        self.W_ = self.input_weights if self.input_weights is not None else rng.normal(0, self.weight_scale / np.sqrt(k), (k, self.hidden))
+        self.b_ = self.input_bias if self.input_bias is not None else rng.normal(0, self.weight_scale, self.hidden)
+        H = self._hidden(X)
+        T = np.eye(N_CLASSES)[y]
+        self.beta_ = np.linalg.solve(H.T @ H + self.ridge * np.eye(H.shape[1]), H.T @ T)
+        outputs = H @ self.beta_
+        # softmax scale by maximum likelihood on the training set (a 1-D search)
+        scales = np.geomspace(0.5, 200, 40)
+        losses = [-np.mean(_log_softmax(outputs * s)[np.arange(len(y)), y]) for s in scales]
+        self.temperature_ = float(scales[int(np.argmin(losses))])
+        return self
+
+    def outputs(self, X):
+        return self._hidden(np.asarray(X, dtype=float)) @ self.beta_
+
+    def predict_proba(self, X):
+        return np.exp(_log_softmax(self.outputs(X) * self.temperature_))
+
+    def predict(self, X):
+        return np.argmax(self.outputs(X), axis=1)
+
+
+def _log_softmax(z):
+    z = z - z.max(axis=1, keepdims=True)
+    return z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+
+
+def elm_to_onnx(model: ELM, n_features: int) -> bytes:
+    """The ELM as an explicit ONNX graph: standardise, MatMul + bias, Sigmoid, MatMul, then
+    ArgMax for the label and Softmax (scaled) for the probabilities."""
+    f32 = np.float32
+    inits = [
+        numpy_helper.from_array(model.mean_.astype(f32), "mean"),
+        numpy_helper.from_array(model.scale_.astype(f32), "scale"),
+        numpy_helper.from_array(model.W_.astype(f32), "W"),
+        numpy_helper.from_array(model.b_.astype(f32), "b"),
+        numpy_helper.from_array(model.beta_.astype(f32), "beta"),
+        numpy_helper.from_array(np.array(model.temperature_, dtype=f32), "temperature"),
+    ]
+    nodes = [
+        helper.make_node("Sub", ["features", "mean"], ["centred"]),
+        helper.make_node("Div", ["centred", "scale"], ["standard"]),
+        helper.make_node("MatMul", ["standard", "W"], ["projected"]),
+        helper.make_node("Add", ["projected", "b"], ["activation"]),
+        helper.make_node("Sigmoid", ["activation"], ["hidden"]),
+        helper.make_node("MatMul", ["hidden", "beta"], ["outputs"]),
+        helper.make_node("ArgMax", ["outputs"], ["label"], axis=1, keepdims=0),
+        helper.make_node("Mul", ["outputs", "temperature"], ["logits"]),
+        helper.make_node("Softmax", ["logits"], ["probabilities"], axis=1),
+    ]
+    graph = helper.make_graph(
+        nodes, "rodpump_elm",
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [None, n_features])],
+        [helper.make_tensor_value_info("label", TensorProto.INT64, [None]),
+         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, [None, N_CLASSES])],
+        inits,
+    )
+    proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="rodpump")
+    proto.ir_version = 8
+    onnx.checker.check_model(proto)
+    return proto.SerializeToString()
+
+
+# ---------------------------------------------------------------------------------------------
+# BPNN and SVM (scikit-learn pipelines with their standardisation)
+
+
+def make_classifier(kind: str, params: dict | None = None, random_state: int = 0):
+    params = params or {}
+    if kind == "bpnn":
+        # one hidden layer of 30, cross-entropy loss (MLPClassifier's log-loss), L-BFGS
+        return Pipeline([("scale", StandardScaler()), ("net", MLPClassifier(
+            hidden_layer_sizes=(HIDDEN_UNITS,), solver="lbfgs", max_iter=params.get("max_iter", 800),
+            alpha=params.get("alpha", 1e-3), random_state=params.get("random_state", random_state)))])
+    if kind == "svm":
+        # one-vs-rest hyperplanes (seed Eq. 38) with an RBF kernel; probabilities by Platt scaling
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            svc = SVC(C=params.get("C", 10.0), gamma=params.get("gamma", "scale"), probability=True,
+                      decision_function_shape="ovr", random_state=random_state)
+        return Pipeline([("scale", StandardScaler()), ("svm", svc)])
+    if kind == "elm":
+        return ELM(random_state=params.get("random_state", random_state), ridge=params.get("ridge", 1e-3),
+                   weight_scale=params.get("weight_scale", 1.0),
+                   input_weights=params.get("input_weights"), input_bias=params.get("input_bias"))
+    raise ValueError(f"unknown classifier {kind!r}")
+
+
+def fit(kind: str, X: np.ndarray, y: np.ndarray, params: dict | None = None, random_state: int = 0):
+    model = make_classifier(kind, params, random_state)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # lbfgs iteration-limit notices: the validation set judges
+        model.fit(X, y)
+    return model
+
+
+def to_onnx(kind: str, model, n_features: int) -> bytes:
+    if kind == "elm":
+        return elm_to_onnx(model, n_features)
+    from skl2onnx import to_onnx as skl_to_onnx  # noqa: PLC0415 - heavy import, only when exporting
+
+    options = {id(model.steps[-1][1]): {"zipmap": False}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # SVC's Platt attributes, read by the converter
+        proto = skl_to_onnx(model, np.zeros((1, n_features), dtype=np.float32), options=options,
+                            target_opset={"": 17, "ai.onnx.ml": 3})
+    renames = {proto.graph.output[0].name: "label", proto.graph.output[1].name: "probabilities"}
+    for node in proto.graph.node:
+        node.output[:] = [renames.get(o, o) for o in node.output]
+    for output in proto.graph.output:
+        output.name = renames.get(output.name, output.name)
+    proto.graph.input[0].name, old_input = "features", proto.graph.input[0].name
+    for node in proto.graph.node:
+        node.input[:] = ["features" if i == old_input else i for i in node.input]
+    return proto.SerializeToString()
+
+
+def onnx_session(onnx_bytes: bytes):
+    import onnxruntime as ort  # noqa: PLC0415
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.inter_op_num_threads = 1
+    return ort.InferenceSession(onnx_bytes, options, providers=["CPUExecutionProvider"])
+
+
+def verify_export(model, onnx_bytes: bytes, X: np.ndarray) -> dict:
+    """The ONNX model must give the in-memory model's labels on every card of ``X`` and its
+    probabilities within 1e-4; raises :class:`ExportMismatch` otherwise."""
+    X32 = np.asarray(X, dtype=np.float32)
+    labels, probabilities = onnx_session(onnx_bytes).run(["label", "probabilities"], {"features": X32})
+    expected_labels = model.predict(X32.astype(float))
+    expected_prob = model.predict_proba(X32.astype(float))
+    mismatches = int(np.sum(labels.astype(int) != np.asarray(expected_labels).astype(int)))
+    worst = float(np.max(np.abs(probabilities - expected_prob)))
+    if mismatches > LABEL_TOLERANCE or worst > PROBABILITY_TOLERANCE:
+        raise ExportMismatch(f"ONNX export differs: {mismatches} labels, probabilities by up to {worst:.2e}")
+    return {"label_mismatches": mismatches, "max_probability_difference": worst, "cards": int(len(X))}
+
+
+# ---------------------------------------------------------------------------------------------
+# Metrics and the genetic algorithm
+
+
+def evaluate(model, X: np.ndarray, y: np.ndarray) -> dict:
+    predicted = np.asarray(model.predict(X)).astype(int)
+    confusion = np.zeros((N_CLASSES, N_CLASSES), dtype=int)
+    np.add.at(confusion, (y, predicted), 1)
+    support = confusion.sum(axis=1)
+    recall = np.where(support > 0, np.diag(confusion) / np.maximum(support, 1), np.nan)
+    return {
+        "accuracy": float(np.mean(predicted == y)),
+        "macro_accuracy": float(np.nanmean(recall)),
+        "per_class_recall": {c: (None if np.isnan(r) else float(r)) for c, r in zip(CONDITION_IDS, recall)},
+        "confusion_matrix": confusion.tolist(),
+    }
+
+
+def indication_error(model, X, y) -> float:
+    """Seed Eq. 41: mean distance between the fault-indication vector and the true one."""
+    return float(np.mean(np.linalg.norm(model.predict_proba(X) - np.eye(N_CLASSES)[y], axis=1)))
+
+
+def genetic_search(fitness: Callable[[np.ndarray], float], bounds: np.ndarray, rng: np.random.Generator,
+                   population: int = 10, generations: int = 6) -> tuple[np.ndarray, float, list[float]]:
+    """Minimise ``fitness`` over the box ``bounds`` (genes x 2): tournament selection, blend
+    crossover, Gaussian mutation, one elite (seed Fig. 4). Returns the best genes, their fitness
+    and the best fitness per generation."""
+    low, high = bounds[:, 0], bounds[:, 1]
+    genes = rng.uniform(low, high, (population, len(bounds)))
+    scores = np.array([fitness(g) for g in genes])
+    history = [float(scores.min())]
+    for _ in range(generations):
+        elite = genes[np.argmin(scores)].copy()
+        children = [elite]
+        while len(children) < population:
+            a, b = (genes[min(rng.integers(0, population, 2), key=lambda i: scores[i])] for _ in range(2))
+            mix = rng.uniform(-0.25, 1.25, len(bounds))
+            child = a + mix * (b - a) + rng.normal(0, 0.1, len(bounds)) * (high - low)
+            children.append(np.clip(child, low, high))
+        genes = np.array(children)
+        scores = np.array([fitness(g) for g in genes])
+        history.append(float(scores.min()))
+    best = int(np.argmin(scores))
+    return genes[best], float(scores[best]), history
+
+
+def optimised_params(kind: str, X: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> tuple[dict, list[float]]:
+    """GA over each perceptron's parameters, fitness = Eq. 41 on a held-out quarter of the
+    training set. ELM: its input weights and biases (as the seed); SVM: the kernel's C and gamma
+    (as the seed); BPNN: the weight decay and the initial weights' seed (a full weight-level
+    search per BP run would take far longer than a training job may)."""
+    held = rng.permutation(len(y))
+    cut = len(y) // 4
+    fit_idx, check_idx = held[cut:], held[:cut]
+    Xf, yf, Xc, yc = X[fit_idx], y[fit_idx], X[check_idx], y[check_idx]
+    k = X.shape[1]
+    if kind == "elm":
+        size = k * HIDDEN_UNITS + HIDDEN_UNITS
+
+        def unpack(g):
+            return {"input_weights": g[: k * HIDDEN_UNITS].reshape(k, HIDDEN_UNITS) / np.sqrt(k),
+                    "input_bias": g[k * HIDDEN_UNITS :]}
+
+        bounds = np.tile([-3.0, 3.0], (size, 1))
+        best, _, history = genetic_search(lambda g: indication_error(fit("elm", Xf, yf, unpack(g)), Xc, yc),
+                                          bounds, rng, population=12, generations=8)
+        return unpack(best), history
+    if kind == "svm":
+        bounds = np.array([[-1.0, 3.0], [-3.0, 0.5]])  # log10 C, log10 gamma
+
+        def unpack(g):
+            return {"C": float(10 ** g[0]), "gamma": float(10 ** g[1])}
+
+        best, _, history = genetic_search(lambda g: indication_error(fit("svm", Xf, yf, unpack(g)), Xc, yc),
+                                          bounds, rng, population=8, generations=4)
+        return unpack(best), history
+    if kind == "bpnn":
+        bounds = np.array([[-5.0, 0.0], [0.0, 1000.0]])  # log10 alpha, initial-weights seed
+
+        def unpack(g):
+            return {"alpha": float(10 ** g[0]), "random_state": int(g[1]), "max_iter": 400}
+
+        best, _, history = genetic_search(lambda g: indication_error(fit("bpnn", Xf, yf, unpack(g)), Xc, yc),
+                                          bounds, rng, population=6, generations=3)
+        params = unpack(best)
+        params["max_iter"] = 800
+        return params, history
+    raise ValueError(kind)
+
+
+# ---------------------------------------------------------------------------------------------
+# A whole training run: simulate, features, candidates, export, verify, store, activate
+
+
+def train_and_store(
+    well,
+    store,
+    model_name: str,
+    *,
+    feature_sets=("ifd", "icm", "ifcc"),
+    classifiers=CLASSIFIERS,
+    per_condition: int = 64,
+    validation_per_condition: int = 24,
+    seed: int = 0,
+    optimise: bool = False,
+    activate: bool = True,
+    progress: Callable[[str, float], None] | None = None,
+    card_sets=None,
+    extra_meta: dict | None = None,
+) -> dict:
+    """Train every (classifier, feature set) candidate on cards simulated near ``well``'s
+    operating point, keep the best by accuracy on a separate validation set (another seed, 1.5 x
+    wider perturbation), export it to ONNX, check the export on the whole validation set, write
+    a new version to ``store`` under ``model_name`` and (optionally) activate it.
+
+    ``card_sets`` (training, validation) replaces the simulation (the fleet model brings its own).
+    """
+    from rodpump.dataset import simulated_card_set  # noqa: PLC0415
+    from rodpump.features import FEATURE_VERSION, card_features  # noqa: PLC0415
+    from rodpump.wells import well_to_dict  # noqa: PLC0415
+
+    report = progress or (lambda stage, fraction: None)
+    if card_sets is None:
+        report("simulating", 0.0)
+        training = simulated_card_set(well, per_condition, seed, 1.0,
+                                      on_progress=lambda f: report("simulating", 0.35 * f))
+        validation = simulated_card_set(well, validation_per_condition, seed + 7919, 1.5,
+                                        on_progress=lambda f: report("simulating", 0.35 + 0.15 * f))
+    else:
+        training, validation = card_sets
+    report("features", 0.5)
+    index = {c: i for i, c in enumerate(CONDITION_IDS)}
+    y_train = np.array([index[c] for c in training.condition])
+    y_valid = np.array([index[c] for c in validation.condition])
+    static = {} if well is None else {"static_load_min": well.buoyant_rod_weight, "fluid_load": well.fluid_load}
+    features = {
+        kind: (card_features(kind, training.position, training.load, **static).astype(np.float32).astype(float),
+               card_features(kind, validation.position, validation.load, **static).astype(np.float32).astype(float))
+        for kind in feature_sets
+    }
+    report("training", 0.55)
+    rng = np.random.default_rng(seed)
+    candidates = []
+    total = len(feature_sets) * len(classifiers) * (2 if optimise else 1)
+    for kind in feature_sets:
+        X_train, X_valid = features[kind]
+        for clf in classifiers:
+            runs = [("plain", None, None)]
+            if optimise:
+                params, history = optimised_params(clf, X_train, y_train, rng)
+                runs.append(("genetic", params, history))
+            for training_mode, params, history in runs:
+                model = fit(clf, X_train, y_train, params, random_state=seed)
+                metrics = evaluate(model, X_valid, y_valid)
+                candidates.append({"classifier": clf, "feature_set": kind, "training": training_mode,
+                                   "model": model, "metrics": metrics, "ga_history": history,
+                                   "training_accuracy": float(np.mean(np.asarray(model.predict(X_train)) == y_train))})
+                report("training", 0.55 + 0.3 * len(candidates) / total)
+    best = max(candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
+    report("exporting", 0.85)
+    X_valid = features[best["feature_set"]][1]
+    onnx_bytes = to_onnx(best["classifier"], best["model"], X_valid.shape[1])
+    report("validating", 0.9)
+    check = verify_export(best["model"], onnx_bytes, X_valid)
+    report("activating", 0.95)
+    summary = lambda c: {k: c[k] for k in ("classifier", "feature_set", "training", "training_accuracy")} | {  # noqa: E731
+        "validation_accuracy": c["metrics"]["accuracy"], "validation_macro_accuracy": c["metrics"]["macro_accuracy"],
+        "ga_history": c["ga_history"]}
+    meta = {
+        "feature_version": FEATURE_VERSION,
+        "feature_set": best["feature_set"],
+        "classifier": best["classifier"],
+        "training": best["training"],
+        "classes": list(CONDITION_IDS),
+        "n_features": int(X_valid.shape[1]),
+        "static_loads": static,
+        "training_set": {"cards": int(len(y_train)), "per_condition": per_condition, "seed": seed, "spread": 1.0},
+        "validation_set": {"cards": int(len(y_valid)), "seed": seed + 7919, "spread": 1.5},
+        "validation": best["metrics"],
+        "export_check": check,
+        "candidates": [summary(c) for c in candidates],
+        "well": None if well is None else well_to_dict(well),
+        **(extra_meta or {}),
+    }
+    version = store.write_version(model_name, onnx_bytes, meta)
+    if activate:
+        store.activate(model_name, version.version)
+    report("done", 1.0)
+    return {"version": version.version, "classifier": best["classifier"], "feature_set": best["feature_set"],
+            "validation_accuracy": best["metrics"]["accuracy"],
+            "validation_macro_accuracy": best["metrics"]["macro_accuracy"], "activated": activate,
+            "candidates": meta["candidates"]}
