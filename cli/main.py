@@ -113,6 +113,32 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(args.host, args.port, workers, settings.var_dir)
 
 
+def cmd_train_fleet(args: argparse.Namespace) -> int:
+    from modelstore import FLEET, ModelStore
+    from rodpump.dataset import fleet_card_set
+    from service.settings import get_settings
+    from worker.training import train_and_store
+
+    from .progress import ProgressBar
+
+    if args.wells < 2 or args.per_condition < 1:
+        raise UsageError("--wells must be at least 2 and --per-condition at least 1")
+    bar = ProgressBar("train-fleet")
+    training = fleet_card_set(args.wells, args.per_condition, args.seed,
+                              on_progress=lambda f: bar("simulating", 0.4 * f))
+    validation = fleet_card_set(max(2, args.wells // 3), max(1, args.per_condition // 2), args.seed + 7919, 1.5,
+                                on_progress=lambda f: bar("simulating", 0.4 + 0.1 * f))
+    store = ModelStore(args.out or get_settings().fleet_model_dir)
+    result = train_and_store(
+        None, store, FLEET, feature_sets=("shape", "fd"), seed=args.seed, card_sets=(training, validation),
+        progress=bar, extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition,
+                                            "seed": args.seed}},
+    )
+    print(f"fleet model {result['version']}: {result['classifier']} on {result['feature_set']}, validation "
+          f"accuracy {result['validation_accuracy']:.3f}, in {store.root / FLEET / result['version']}")
+    return 0
+
+
 def cmd_worker(args: argparse.Namespace) -> int:
     from service.settings import get_settings
     from worker.main import QUEUES, run_worker
@@ -148,6 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--port", type=int, default=int(os.environ.get("PORT", "8000")))
     srv.add_argument("--workers", type=int, default=None, help="RQ worker processes (default: WORKERS or 2)")
     srv.set_defaults(handler=cmd_serve)
+
+    fleet = sub.add_parser("train-fleet", help="rebuild the fleet model (shape features, many random wells)")
+    fleet.add_argument("--seed", type=int, default=0)
+    fleet.add_argument("--wells", type=int, default=64, help="random wells in the training set")
+    fleet.add_argument("--per-condition", type=int, default=4, help="cards per condition per well")
+    fleet.add_argument("--out", default=None, help="model store (default: the shipped models/ directory)")
+    fleet.set_defaults(handler=cmd_train_fleet)
 
     wrk = sub.add_parser("worker", help="run one RQ worker (REDIS_URL must be set)")
     wrk.add_argument("--queues", default="train,invert,simulate", help="comma-separated queue names")

@@ -53,6 +53,7 @@ def _fsync_dir(path: Path) -> None:
 def _atomic_write(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
+        os.fchmod(fd, 0o644)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -83,11 +84,11 @@ class ModelStore:
         base = self.well_dir(well_id)
         base.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(dir=base, prefix=".staging-"))
+        os.chmod(staging, 0o755)  # mkdtemp makes it private; API and workers may run as other users
         try:
             (staging / "model.onnx").write_bytes(onnx_bytes)
-            for name in ("model.onnx",):
-                with open(staging / name, "rb") as handle:
-                    os.fsync(handle.fileno())
+            with open(staging / "model.onnx", "rb") as handle:
+                os.fsync(handle.fileno())
             for _ in range(100):  # another writer may take a version number first
                 existing = self.versions(well_id)
                 version = f"v{int(existing[-1][1:]) + 1 if existing else 1:04d}"
@@ -96,7 +97,9 @@ class ModelStore:
                 try:
                     os.rename(staging, base / version)
                 except OSError:
-                    continue
+                    if (base / version).exists():  # taken meanwhile: take the next number
+                        continue
+                    raise
                 _fsync_dir(base)
                 return ModelVersion(well_id, version, base / version, full_meta)
             raise ModelStoreError("could not allocate a version number")

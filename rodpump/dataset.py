@@ -105,3 +105,74 @@ def simulated_card_set(
         liquid_rate=result.liquid_rate,
         fillage=result.fillage,
     )
+
+
+#: The fleet model's range of wells (issue 4): pump depth [m], plunger diameter [m], stroke [m],
+#: strokes per minute, rod materials (the top taper's; the bottom taper is steel sinker bars).
+FLEET_RANGES: dict[str, tuple] = {
+    "depth": (500.0, 3000.0),
+    "plunger_diameter": (0.028, 0.095),
+    "stroke": (1.2, 8.0),
+    "strokes_per_minute": (1.0, 12.0),
+    "materials": ("steel", "fibreglass", "carbon_fibre"),
+    "units": ("beam", "belt", "harmonic"),
+}
+ROD_DIAMETERS = (0.019, 0.022, 0.025)  # [m]
+MAX_ROD_STRESS = 200e6  # [Pa] rod designs above this peak static stress are redrawn
+
+
+def random_well(rng: np.random.Generator) -> Well:
+    """A plausible well drawn from :data:`FLEET_RANGES`: a two-taper string whose top taper is
+    of a random material over a steel bottom, a pump speed limited so the string is not driven
+    near resonance, and a peak static stress below :data:`MAX_ROD_STRESS`."""
+    from .wells import well_from_dict  # noqa: PLC0415
+
+    for _ in range(200):
+        depth = rng.uniform(*FLEET_RANGES["depth"])
+        plunger = rng.uniform(*FLEET_RANGES["plunger_diameter"])
+        stroke = rng.uniform(*FLEET_RANGES["stroke"])
+        material = str(rng.choice(FLEET_RANGES["materials"]))
+        unit = str(rng.choice(FLEET_RANGES["units"]))
+        top_share = rng.uniform(0.5, 0.75) if material != "steel" else rng.uniform(0.3, 0.6)
+        diameter = float(rng.choice(ROD_DIAMETERS))
+        # N / N0 < 0.5 with N0 = a / 4L [1/s] (RP 11L's dimensionless speed, kept in its range)
+        n_limit = 0.5 * 60 * 4968 / (4 * depth) if material == "steel" else 0.5 * 60 * 4000 / (4 * depth)
+        spm = rng.uniform(FLEET_RANGES["strokes_per_minute"][0], min(FLEET_RANGES["strokes_per_minute"][1], n_limit))
+        data = {
+            "name": "fleet-random",
+            "pumping_unit": ({"type": "beam", "designation": "C-320D-256-120"} if unit == "beam"
+                             else {"type": "belt", "sprocket_radius_m": min(0.5, 0.2 * stroke)} if unit == "belt"
+                             else {"type": "harmonic"}),
+            "stroke_length_m": stroke,
+            "strokes_per_minute": spm,
+            "rod_string": [
+                {"material": material, "diameter_m": diameter, "length_m": depth * top_share},
+                {"material": "steel", "diameter_m": max(diameter, 0.022), "length_m": depth * (1 - top_share)},
+            ],
+            "pump": {"plunger_diameter_m": plunger, "depth_m": depth},
+            "tubing": {"inner_diameter_mm": 76 if plunger > 0.06 else 62},
+            "fluid": {"density_kg_m3": rng.uniform(850, 1050)},
+            "submergence_m": rng.uniform(50, min(800, 0.5 * depth)),
+            "damping": rng.uniform(0.05, 0.2),
+        }
+        try:
+            well = well_from_dict(data)
+        except ValueError:
+            continue
+        top_area = np.pi * diameter**2 / 4
+        if (well.buoyant_rod_weight + well.fluid_load) / top_area < MAX_ROD_STRESS:
+            return well
+    raise RuntimeError("no plausible well found in FLEET_RANGES")
+
+
+def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.0,
+                   on_progress: Callable[[float], None] | None = None) -> CardSet:
+    """Cards of ``wells`` random wells, ``per_condition`` of each condition per well."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for i in range(wells):
+        well = random_well(rng)
+        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread))
+        if on_progress:
+            on_progress((i + 1) / wells)
+    return CardSet(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in CardSet.__dataclass_fields__})

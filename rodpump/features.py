@@ -9,6 +9,8 @@ Feature sets:
 
 - ``fd``, ``cm``, ``fcc``: Fourier descriptors, curve (Hu) moments and Freeman chain code of the
   directly normalised card (Eqs. 30-31): shape only, no well parameters; the fleet model's.
+- ``shape``: all of the directly normalised card at once (FD, CM, its outline in position bins
+  and its roughness): the richest description that needs no well parameters.
 - ``ifd``, ``icm``, ``ifcc``: the same of the relatively normalised card (Eqs. 32-34, using the
   well's static loads), plus K1 and K2 (Eq. 35), where the card sits (mean, spread and range of
   the relative load), its roughness (burrs) and its outline in 8 position bins per stroke half:
@@ -22,7 +24,7 @@ import numpy as np
 from .cards import direct_normalise, relative_normalise
 
 FEATURE_VERSION = "1"
-FEATURE_SETS = ("fd", "cm", "fcc", "ifd", "icm", "ifcc")
+FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
 IMPROVED = ("ifd", "icm", "ifcc")
 HARMONICS = 12  # Fourier descriptors: harmonics +-2 .. +-12 and -1, over |Z_1|
 ARC_POINTS = 128  # arc-length resampling for shape features
@@ -196,6 +198,9 @@ def card_features(
     x, y = direct_normalise(position, load)
     if kind in _SHAPE:
         return _SHAPE[kind](x, y)
+    if kind == "shape":
+        return np.concatenate([fourier_descriptors(x, y), curve_moments(x, y), load_line_shares(x, y),
+                               roughness(y), branch_profile(x, y)], axis=1)
     if static_load_min is None or fluid_load is None:
         raise ValueError(f"feature set {kind!r} needs the well's static_load_min and fluid_load")
     yr = relative_normalise(load, static_load_min, fluid_load)

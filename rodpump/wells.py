@@ -29,6 +29,7 @@ UNITS: dict[str, dict[str, float]] = {
     "speed": {"": 1.0},
     "fraction": {"": 1.0, "percent": 0.01},
     "bulk_modulus": {"pa": 1.0, "gpa": 1e9, "mpa": 1e6, "psi": 6894.757293168},
+    "force": {"n": 1.0, "kn": 1e3, "lbf": 4.4482216152605, "klbf": 4448.2216152605, "kgf": GRAVITY},
 }
 
 

@@ -11,7 +11,8 @@ from redis import Redis
 from .errors import install_handlers
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
-from .routes import health, jobs, metrics, simulations, wells
+from .registry import ModelRegistry
+from .routes import cards, health, jobs, metrics, models, simulations, wells
 from .settings import Settings, get_settings
 
 log = logging.getLogger("rodpump.service")
@@ -47,7 +48,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = Metrics(app)
     install_handlers(app)
-    for router in (health.router, wells.router, simulations.router, jobs.router, metrics.router):
+    app.state.registry = ModelRegistry(settings.model_dir, settings.fleet_model_dir)
+    for router in (health.router, wells.router, models.router, cards.router, simulations.router, jobs.router,
+                   metrics.router):
         app.include_router(router)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)

@@ -25,14 +25,14 @@ def queue(redis: Redis, name: str) -> Queue:
 
 
 def enqueue(redis: Redis, settings: Settings, queue_name: str, func: str, *args, kind: str, timeout: int,
-            meta: dict | None = None) -> Job:
+            meta: dict | None = None, job_id: str | None = None) -> Job:
     """Enqueue ``func`` (an import path) with explicit timeout, retries on worker death, and the
     initial progress ``queued``."""
     return queue(redis, queue_name).enqueue(
         func, *args, job_timeout=timeout, result_ttl=settings.result_ttl_s, failure_ttl=settings.result_ttl_s,
         retry=Retry(max=settings.job_retries) if settings.job_retries else None,
         meta={"kind": kind, "progress": {"fraction": 0.0, "stage": "queued"}, **(meta or {})},
-        description=kind,
+        description=kind, job_id=job_id,
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -71,3 +72,54 @@ class JobOut(BaseModel):
     retries_left: int | None
     result: Any = None
     error: JobError | None = None
+
+
+PositionUnit = Literal["m", "mm", "cm", "in", "ft"]
+LoadUnit = Literal["N", "kN", "lbf", "klbf", "kgf"]
+
+
+class CardIn(BaseModel):
+    """One dynamometer card as a controller reports it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    position: list[float] = Field(description="polished-rod position, one stroke in time order")
+    load: list[float] = Field(description="polished-rod load, same length as position")
+    position_unit: PositionUnit = "m"
+    load_unit: LoadUnit = "N"
+    time: list[float] | None = Field(None, description="sample times [s], increasing (optional)")
+    measured_at: datetime | None = Field(None, description="the controller's time stamp (ISO 8601)")
+    card_id: str | None = Field(None, min_length=1, max_length=100, pattern=r"^[A-Za-z0-9._:-]+$",
+                                description="idempotency key: re-posting it returns the stored result")
+
+
+class BatchCardIn(CardIn):
+    well_id: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+
+
+class CardBatch(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    cards: list[BatchCardIn] = Field(min_length=1)
+
+
+class Diagnosis(BaseModel):
+    card_id: str | None
+    well_id: str | None
+    condition: str
+    condition_name: str
+    probabilities: dict[str, float]
+    model: str
+    feature_set: str
+    quality: list[str]
+    measured_at: str | None
+    latency_ms: float
+    stored: bool = Field(description="false when the card_id was already stored: the stored result is returned")
+
+
+class TrainingRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    per_condition: int = Field(64, ge=8, le=256, description="training cards per condition")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    optimise: bool = Field(False, description="the seed's genetic-algorithm optimisation (slower)")

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
+import uuid
+from datetime import datetime, timezone
 from typing import Any
 
+import numpy as np
 from redis import Redis
 
 from rodpump.wells import well_from_dict
 
-from . import store
+from . import card_store, diagnosis, store
 from .errors import ApiError, NotFound
 from .jobs import enqueue
 from .schemas import SimulationRequest
@@ -93,3 +97,185 @@ def readiness(redis: Redis, settings: Settings) -> dict[str, str]:
     except OSError as exc:
         checks["model_store"] = f"not writable: {exc.strerror or type(exc).__name__}"
     return checks
+
+
+# ---------------------------------------------------------------------------------------------
+# Models
+
+
+TRAINING_LOCK = "rodpump:training:{}"
+ACTIVE_STATES = {"queued", "started", "deferred", "scheduled"}
+
+
+def start_training(redis: Redis, settings: Settings, well_id: str, request, metrics) -> tuple[str, bool]:
+    """Enqueue a training job, or return the one already running for this well. Returns
+    (job id, whether a new job was created)."""
+    from rq.job import Job  # noqa: PLC0415
+
+    stored = store.get_well(redis, well_id)
+    if stored is None:
+        raise NotFound("well", well_id)
+    lock = TRAINING_LOCK.format(well_id)
+    for _ in range(3):
+        job_id = uuid.uuid4().hex
+        if redis.set(lock, job_id, nx=True, ex=settings.train_timeout_s + 120):
+            enqueue(redis, settings, "train", "worker.jobs.train_model", stored.as_dict()["well"], well_id,
+                    request.model_dump(), kind="training", timeout=settings.train_timeout_s,
+                    meta={"well_id": well_id}, job_id=job_id)
+            metrics.jobs_enqueued.labels(queue="train").inc()
+            return job_id, True
+        running = redis.get(lock)
+        if running is None:
+            continue
+        running = running.decode()
+        try:
+            status = Job.fetch(running, connection=redis).get_status()
+        except Exception:  # the job expired or was never written: the lock is stale
+            status = None
+        if status is not None and str(getattr(status, "value", status)) in ACTIVE_STATES:
+            return running, False
+        # compare-and-delete the stale lock, then try again
+        with redis.pipeline() as pipe:
+            pipe.watch(lock)
+            if pipe.get(lock) == running.encode():
+                pipe.multi()
+                pipe.delete(lock)
+                pipe.execute()
+    raise ApiError(409, "training_conflict", "could not start or find the training job; retry")
+
+
+def model_versions(registry, well_id: str) -> dict:
+    versions = []
+    for version in registry.store.versions(well_id):
+        meta = registry.store.load(well_id, version).meta
+        validation = meta.get("validation", {})
+        versions.append({
+            "version": version,
+            "created_at": meta.get("created_at"),
+            "classifier": meta.get("classifier"),
+            "feature_set": meta.get("feature_set"),
+            "feature_version": meta.get("feature_version"),
+            "training_set": meta.get("training_set"),
+            "validation": {k: validation.get(k) for k in ("accuracy", "macro_accuracy", "per_class_recall",
+                                                          "confusion_matrix")},
+            "candidates": meta.get("candidates", []),
+        })
+    return {"well_id": well_id, "active": registry.store.active_version(well_id), "versions": versions}
+
+
+def activate_model(registry, well_id: str, version: str) -> dict:
+    if version not in registry.store.versions(well_id):
+        raise NotFound("model version", f"{well_id}/{version}")
+    registry.store.activate(well_id, version)
+    return {"well_id": well_id, "active": version}
+
+
+# ---------------------------------------------------------------------------------------------
+# Card intake
+
+
+def _diagnose_group(redis, registry, settings, well_id, stroke_length, cards, started, received):
+    """Diagnose and store cards of one well (or of no well when ``well_id`` is None). Returns a
+    result or an ApiError per card, in order."""
+    results: list = [None] * len(cards)
+    known = {} if well_id is None else card_store.existing(
+        redis, well_id, [c.card_id for c in cards if c.card_id])
+    todo = []
+    for i, card in enumerate(cards):
+        if card.card_id and card.card_id in known:
+            results[i] = diagnosis.public(known[card.card_id], stored=False)
+            continue
+        try:
+            todo.append((i, diagnosis.check_card(card, stroke_length, received)))
+        except ApiError as exc:
+            results[i] = exc
+    if todo:
+        model = registry.fleet() if well_id is None else registry.for_well(well_id)
+        classified = diagnosis.classify(model, [p for _, p in todo])
+        records = [diagnosis.record(p, well_id, model, r, started, received) for (_, p), r in zip(todo, classified)]
+        created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
+        for (i, prepared), rec, new in zip(todo, records, created):
+            if new:
+                results[i] = diagnosis.public(rec, stored=True)
+            else:  # a concurrent post of the same card_id won: answer with what is stored
+                results[i] = diagnosis.public(card_store.get(redis, well_id, prepared.card_id), stored=False)
+    return results
+
+
+def diagnose_card(redis, registry, settings, well_id: str | None, card) -> dict:
+    started = time.perf_counter()
+    received = datetime.now(timezone.utc)
+    stroke = None
+    if well_id is not None:
+        stored = store.get_well(redis, well_id)
+        if stored is None:
+            raise NotFound("well", well_id)
+        stroke = stored.well.stroke_length
+    result = _diagnose_group(redis, registry, settings, well_id, stroke, [card], started, received)[0]
+    if isinstance(result, ApiError):
+        raise result
+    return result
+
+
+def diagnose_batch(redis, registry, settings, cards) -> dict:
+    started = time.perf_counter()
+    received = datetime.now(timezone.utc)
+    if len(cards) > settings.max_batch_cards:
+        raise ApiError(422, "too_many_cards", f"cards: {len(cards)} cards; at most {settings.max_batch_cards}", "cards")
+    groups: dict[str, list[int]] = {}
+    for i, card in enumerate(cards):
+        groups.setdefault(card.well_id, []).append(i)
+    results: list = [None] * len(cards)
+    for well_id, members in groups.items():
+        stored = store.get_well(redis, well_id)
+        if stored is None:
+            for i in members:
+                results[i] = NotFound("well", well_id)
+            continue
+        outcome = _diagnose_group(redis, registry, settings, well_id, stored.well.stroke_length,
+                                  [cards[i] for i in members], started, received)
+        for i, r in zip(members, outcome):
+            results[i] = r
+    items = []
+    for i, r in enumerate(results):
+        if isinstance(r, ApiError):
+            error = {"code": r.code, "message": r.message, **({"field": r.field} if r.field else {})}
+            items.append({"index": i, "well_id": cards[i].well_id, "error": error})
+        else:
+            items.append({"index": i, **r})
+    failed = sum("error" in item for item in items)
+    return {"results": items, "diagnosed": len(items) - failed, "failed": failed,
+            "latency_ms": round(1e3 * (time.perf_counter() - started), 3)}
+
+
+def card_history(redis, well_id: str, offset: int, limit: int) -> dict:
+    if store.get_well(redis, well_id) is None:
+        raise NotFound("well", well_id)
+    records, total = card_store.page(redis, well_id, offset, limit)
+    return {"items": [diagnosis.public(r, stored=True) for r in records], "total": total,
+            "offset": offset, "limit": limit}
+
+
+def card_detail(redis, well_id: str, card_id: str) -> dict:
+    record = card_store.get(redis, well_id, card_id)
+    if record is None:
+        raise NotFound("card", f"{well_id}/{card_id}")
+    return {k: v for k, v in record.items() if k != "measured_at_epoch"}
+
+
+def card_plot(redis, well_id: str, card_id: str) -> bytes:
+    from rodpump import plots  # noqa: PLC0415 - matplotlib only when a plot is asked for
+
+    record = card_detail(redis, well_id, card_id)
+    stored = store.get_well(redis, well_id)
+    well = stored.well
+    probability = record["probabilities"][record["condition"]]
+    title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
+    position = np.asarray(record["card"]["position_m"])
+    overlay = None
+    production = record.get("production") or {}
+    if production.get("best_fit_card"):
+        fit = production["best_fit_card"]
+        overlay = (np.asarray(fit["position_m"]), np.asarray(fit["load_n"]), "best-fit simulation")
+    return plots.card_png(position - position.min(), np.asarray(record["card"]["load_n"]),
+                          well.buoyant_rod_weight + well.fluid_load, well.buoyant_rod_weight, title, overlay)

@@ -19,6 +19,13 @@ class Settings(BaseSettings):
 
     redis_url: str | None = Field(None, description="Redis to use; unset: `rodpump serve` starts its own")
     model_dir: Path = Field(Path("models"), description="model store directory")
+    fleet_model_dir: Path = Field(
+        Path(__file__).resolve().parent.parent / "models",
+        description="where the fleet model is read when MODEL_DIR has none (the one shipped with the code)",
+    )
+    card_history_limit: int = Field(5000, ge=10, description="cards kept per well in the history (oldest dropped)")
+    max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch")
+    train_timeout_s: int = Field(900, ge=30, description="RQ timeout of a training job [s]")
     var_dir: Path = Field(Path("var"), description="embedded Redis data (append-only file) and logs")
     api_keys: str = Field(
         "", description="comma-separated key:role pairs (roles scada, operator, admin); empty: open"

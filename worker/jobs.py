@@ -7,6 +7,7 @@ arguments and the seed only.
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 from rq import get_current_job
@@ -86,12 +87,11 @@ def train_model(well: dict, well_id: str, options: dict) -> dict:
     classifiers, export the best to ONNX, verify the export, store and activate it
     (``POST /v1/wells/{id}/models``)."""
     from modelstore import ModelStore  # noqa: PLC0415
-    from service.settings import get_settings  # noqa: PLC0415 - settings only: MODEL_DIR
 
     from .training import train_and_store  # noqa: PLC0415
 
     report_progress("simulating", 0.0)
-    store = ModelStore(get_settings().model_dir)
+    store = ModelStore(os.environ.get("MODEL_DIR", "models"))
     return train_and_store(
         well_from_dict(well), store, well_id,
         per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),

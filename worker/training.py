@@ -234,13 +234,14 @@ def genetic_search(fitness: Callable[[np.ndarray], float], bounds: np.ndarray, r
     genes = rng.uniform(low, high, (population, len(bounds)))
     scores = np.array([fitness(g) for g in genes])
     history = [float(scores.min())]
-    for _ in range(generations):
+    for generation in range(generations):
+        sigma = 0.15 * (1 - generation / generations) + 0.01  # mutation narrows as the search settles
         elite = genes[np.argmin(scores)].copy()
         children = [elite]
         while len(children) < population:
             a, b = (genes[min(rng.integers(0, population, 2), key=lambda i: scores[i])] for _ in range(2))
             mix = rng.uniform(-0.25, 1.25, len(bounds))
-            child = a + mix * (b - a) + rng.normal(0, 0.1, len(bounds)) * (high - low)
+            child = a + mix * (b - a) + rng.normal(0, sigma, len(bounds)) * (high - low)
             children.append(np.clip(child, low, high))
         genes = np.array(children)
         scores = np.array([fitness(g) for g in genes])

@@ -133,16 +133,23 @@ class ApiProcess:
 
 
 @pytest.fixture(scope="session")
-def api(redis_server, tmp_path_factory):
+def model_dir(tmp_path_factory):
+    """The model store the session's API and worker share (the fleet model comes from models/)."""
+    return tmp_path_factory.mktemp("models")
+
+
+@pytest.fixture(scope="session")
+def api(redis_server, tmp_path_factory, model_dir):
     logs = tmp_path_factory.mktemp("logs")
-    app = ApiProcess(redis_server.url, logs / "api.log", tmp_path_factory.mktemp("models"))
+    app = ApiProcess(redis_server.url, logs / "api.log", model_dir)
     yield app
     app.stop()
 
 
 @pytest.fixture(scope="session")
-def worker(redis_server, tmp_path_factory):
-    process = WorkerProcess(redis_server.url, tmp_path_factory.mktemp("logs") / "worker.log")
+def worker(redis_server, tmp_path_factory, model_dir):
+    process = WorkerProcess(redis_server.url, tmp_path_factory.mktemp("logs") / "worker.log",
+                            MODEL_DIR=str(model_dir))
     yield process
     process.stop()
 

@@ -61,7 +61,7 @@ def slow_simulation(http, well_id):
 
 def test_killed_worker_job_is_retried_by_another(own_redis, tmp_path):
     api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models")
-    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log")
+    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log", MODEL_DIR=str(tmp_path / "models"))
     second = None
     try:
         with httpx.Client(base_url=api.url, timeout=20) as http:
@@ -70,7 +70,7 @@ def test_killed_worker_job_is_retried_by_another(own_redis, tmp_path):
             time.sleep(1.0)
             first.kill_hard()
             killed_at = time.monotonic()
-            second = WorkerProcess(own_redis.url, tmp_path / "worker2.log")
+            second = WorkerProcess(own_redis.url, tmp_path / "worker2.log", MODEL_DIR=str(tmp_path / "models"))
             job = poll_job(http, job_id, 120)
             elapsed = time.monotonic() - killed_at
             assert job["status"] == "finished", job
@@ -86,7 +86,7 @@ def test_killed_worker_job_is_retried_by_another(own_redis, tmp_path):
 
 def test_abandoned_job_without_retries_fails_in_bounded_time(own_redis, tmp_path):
     api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models", JOB_RETRIES="0")
-    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log")
+    first = WorkerProcess(own_redis.url, tmp_path / "worker1.log", MODEL_DIR=str(tmp_path / "models"))
     try:
         with httpx.Client(base_url=api.url, timeout=20) as http:
             job_id = slow_simulation(http, "slow-once")

@@ -1,0 +1,81 @@
+"""Each well's card and diagnosis history in Redis.
+
+A card is one key ``rodpump:card:<well>:<card_id>`` (JSON, written with NX so a re-posted
+card_id keeps its first diagnosis); ``rodpump:cards:<well>`` is a sorted set of card ids by
+measurement time. The history keeps the newest ``limit`` cards per well.
+"""
+
+from __future__ import annotations
+
+import json
+
+from redis import Redis
+
+from .store import PREFIX
+
+
+def card_key(well_id: str, card_id: str) -> str:
+    return f"{PREFIX}:card:{well_id}:{card_id}"
+
+
+def index_key(well_id: str) -> str:
+    return f"{PREFIX}:cards:{well_id}"
+
+
+def existing(redis: Redis, well_id: str, card_ids: list[str]) -> dict[str, dict]:
+    """Stored records of those ``card_ids`` that exist."""
+    if not card_ids:
+        return {}
+    values = redis.mget([card_key(well_id, c) for c in card_ids])
+    return {c: json.loads(v) for c, v in zip(card_ids, values) if v is not None}
+
+
+def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
+    """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
+    whether it was new. One round trip for the lot, then trimming of each well's history."""
+    with redis.pipeline(transaction=False) as pipe:
+        for r in records:
+            pipe.set(card_key(r["well_id"], r["card_id"]), json.dumps(r, separators=(",", ":")), nx=True)
+            pipe.zadd(index_key(r["well_id"]), {r["card_id"]: r["measured_at_epoch"]}, nx=True)
+        outcome = pipe.execute()
+    created = [bool(outcome[2 * i]) for i in range(len(records))]
+    for well_id in {r["well_id"] for r in records}:
+        _trim(redis, well_id, limit)
+    return created
+
+
+def _trim(redis: Redis, well_id: str, limit: int) -> None:
+    count = redis.zcard(index_key(well_id))
+    if count <= limit:
+        return
+    old = [c.decode() for c in redis.zrange(index_key(well_id), 0, count - limit - 1)]
+    with redis.pipeline(transaction=True) as pipe:
+        pipe.zrem(index_key(well_id), *old)
+        pipe.delete(*[card_key(well_id, c) for c in old])
+        pipe.execute()
+
+
+def get(redis: Redis, well_id: str, card_id: str) -> dict | None:
+    value = redis.get(card_key(well_id, card_id))
+    return None if value is None else json.loads(value)
+
+
+def page(redis: Redis, well_id: str, offset: int, limit: int) -> tuple[list[dict], int]:
+    """Newest first."""
+    ids = [c.decode() for c in redis.zrevrange(index_key(well_id), offset, offset + limit - 1)]
+    records = existing(redis, well_id, ids)
+    return [records[c] for c in ids if c in records], redis.zcard(index_key(well_id))
+
+
+def update(redis: Redis, well_id: str, card_id: str, changes: dict) -> None:
+    """Merge ``changes`` into a stored card (e.g. its production result)."""
+    key = card_key(well_id, card_id)
+    with redis.pipeline(transaction=True) as pipe:
+        pipe.watch(key)
+        value = pipe.get(key)
+        if value is None:
+            return
+        record = {**json.loads(value), **changes}
+        pipe.multi()
+        pipe.set(key, json.dumps(record, separators=(",", ":")))
+        pipe.execute()

@@ -1,0 +1,92 @@
+"""ONNX sessions of the model store, cached per (model, version).
+
+Each diagnosis reads the model's ACTIVE pointer (one small file) and uses the cached session of
+that version, loading it on first use; a newly activated version is picked up without a restart,
+and requests already holding the previous session finish with it.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+
+from modelstore import FLEET, ModelStore, ModelStoreError
+
+from .errors import ApiError
+
+
+@dataclass(frozen=True)
+class LoadedModel:
+    name: str
+    version: str
+    meta: dict
+    session: ort.InferenceSession
+
+    @property
+    def label(self) -> str:
+        """How a diagnosis names the model: the well model's version, or ``fleet``."""
+        return "fleet" if self.name == FLEET else self.version
+
+    def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        labels, probabilities = self.session.run(
+            ["label", "probabilities"], {"features": np.asarray(features, dtype=np.float32)}
+        )
+        return labels.astype(int), probabilities
+
+
+class ModelRegistry:
+    """Well models from ``root``; the fleet model from ``root`` if it has one, else from
+    ``fleet_root`` (the fleet model shipped with the code)."""
+
+    def __init__(self, root: Path, fleet_root: Path | None = None):
+        self.store = ModelStore(root)
+        self.fleet_store = ModelStore(fleet_root) if fleet_root else self.store
+        self._cache: dict[tuple[str, str], LoadedModel] = {}
+        self._lock = threading.Lock()
+
+    def _store_for(self, name: str) -> ModelStore:
+        if name == FLEET and self.store.active_version(FLEET) is None:
+            return self.fleet_store
+        return self.store
+
+    def _session(self, path: Path) -> ort.InferenceSession:
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+    def get(self, name: str, version: str) -> LoadedModel:
+        key = (name, version)
+        model = self._cache.get(key)
+        if model is None:
+            with self._lock:
+                model = self._cache.get(key)
+                if model is None:
+                    try:
+                        stored = self._store_for(name).load(name, version)
+                        model = LoadedModel(name, version, stored.meta, self._session(stored.onnx_path))
+                    except (ModelStoreError, OSError) as exc:
+                        raise ApiError(503, "model_store_unavailable", f"model {name}/{version}: {exc}") from None
+                    self._cache[key] = model
+        return model
+
+    def active(self, name: str) -> LoadedModel | None:
+        version = self._store_for(name).active_version(name)
+        return None if version is None else self.get(name, version)
+
+    def for_well(self, well_id: str) -> LoadedModel:
+        """The well's active model, else the fleet model."""
+        model = self.active(well_id) or self.active(FLEET)
+        if model is None:
+            raise ApiError(503, "no_model", f"no model for well {well_id!r} and no fleet model in the store")
+        return model
+
+    def fleet(self) -> LoadedModel:
+        model = self.active(FLEET)
+        if model is None:
+            raise ApiError(503, "no_model", "no fleet model in the store (run `rodpump train-fleet`)")
+        return model

@@ -1,0 +1,40 @@
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Path, Request, Response
+
+from ..deps import OperatorAccess, ReadAccess, RedisDep, SettingsDep, WellId
+from ..schemas import JobAccepted, TrainingRequest
+from ..services import activate_model, model_versions, read_well, start_training
+
+router = APIRouter(prefix="/v1/wells", tags=["models"])
+
+
+@router.post("/{well_id}/models", status_code=202, response_model=JobAccepted)
+def post_model(
+    well_id: WellId, request: Request, response: Response, redis: RedisDep, settings: SettingsDep,
+    _: OperatorAccess, body: Annotated[TrainingRequest | None, Body()] = None,
+) -> dict:
+    """Train the well's classifier on cards simulated near its operating point (a job: simulating,
+    features, training, exporting, validating, activating). While one runs, the same job is
+    returned."""
+    job_id, _created = start_training(redis, settings, well_id, body or TrainingRequest(), request.app.state.metrics)
+    return {"job_id": job_id, "status_url": str(request.url_for("get_job", job_id=job_id).path)}
+
+
+@router.get("/{well_id}/models")
+def get_models(well_id: WellId, request: Request, redis: RedisDep, _: ReadAccess) -> dict:
+    """The well's model versions, which is active, and their validation metrics."""
+    read_well(redis, well_id)
+    return model_versions(request.app.state.registry, well_id)
+
+
+@router.post("/{well_id}/models/{version}/activate")
+def post_activate(
+    well_id: WellId, version: Annotated[str, Path(pattern=r"^v\d{4}$")], request: Request, redis: RedisDep,
+    _: OperatorAccess,
+) -> dict:
+    """Make a stored version the active one (e.g. a rollback)."""
+    read_well(redis, well_id)
+    return activate_model(request.app.state.registry, well_id, version)

@@ -1,0 +1,36 @@
+import json
+import os
+
+import pytest
+
+from modelstore import ModelStore, ModelStoreError
+
+
+def test_versions_are_written_whole_and_activated_atomically(tmp_path):
+    store = ModelStore(tmp_path)
+    v1 = store.write_version("w", b"onnx-1", {"a": 1})
+    v2 = store.write_version("w", b"onnx-2", {"a": 2})
+    assert (v1.version, v2.version) == ("v0001", "v0002")
+    assert store.versions("w") == ["v0001", "v0002"]
+    assert store.active_version("w") is None
+    store.activate("w", "v0002")
+    assert store.active("w").meta["a"] == 2 and store.active("w").onnx_path.read_bytes() == b"onnx-2"
+    store.activate("w", "v0001")
+    assert store.active_version("w") == "v0001"
+    with pytest.raises(ModelStoreError):
+        store.activate("w", "v0042")
+    # no staging directories or temporary pointer files are left behind
+    assert sorted(os.listdir(tmp_path / "w")) == ["ACTIVE", "v0001", "v0002"]
+    assert json.loads((tmp_path / "w" / "v0001" / "meta.json").read_text())["version"] == "v0001"
+
+
+def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    store = ModelStore(tmp_path)
+
+    def broken(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "rename", broken)
+    with pytest.raises(OSError):
+        store.write_version("w", b"x", {})
+    assert store.versions("w") == [] and os.listdir(tmp_path / "w") == []

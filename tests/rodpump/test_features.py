@@ -1,0 +1,55 @@
+import numpy as np
+import pytest
+
+from rodpump.conditions import fault_parameters
+from rodpump.cards import direct_normalise
+from rodpump.features import HARMONICS, FEATURE_SETS, card_features, fourier_descriptors, load_line_shares
+from rodpump.solver import simulate
+from tests.conftest import load_example
+
+N = 200
+TAU = np.arange(N) / N
+X = 2.5 * (1 - np.cos(2 * np.pi * TAU))
+F = 40e3 + 20e3 * np.sin(2 * np.pi * TAU + 0.3) + 3e3 * np.sin(6 * np.pi * TAU)
+
+
+def test_fourier_descriptors_ignore_start_and_scale():
+    a = fourier_descriptors(X[None] / 5, F[None] / 1e5)
+    b = fourier_descriptors(np.roll(X, 40)[None] / 5 * 3, np.roll(F, 40)[None] / 1e5 * 3)
+    assert np.allclose(a, b, atol=1e-3)
+
+
+@pytest.mark.parametrize("kind", FEATURE_SETS)
+def test_every_set_is_finite_and_batched(kind):
+    batch = np.stack([X, X * 1.1]), np.stack([F, F * 0.9])
+    out = card_features(kind, *batch, static_load_min=25e3, fluid_load=35e3)
+    assert out.shape[0] == 2 and np.all(np.isfinite(out))
+    single = card_features(kind, X[None], F[None], static_load_min=25e3, fluid_load=35e3)
+    assert np.allclose(single[0], out[0])
+
+
+def test_k1_k2_are_shares():
+    k = load_line_shares(np.linspace(0, 1, 50)[None], np.linspace(0, 1, 50)[None])
+    assert 0 <= k[0, 0] <= k[0, 1] <= 1
+
+
+def test_relative_normalisation_keeps_failures_apart():
+    """Seed Fig. 3b: directly normalised, SVF, TVF and rod parting bars look alike; the improved
+    features keep where each bar sits."""
+    well = load_example("seed_well_01")
+    ids = ["standing_valve_failure", "traveling_valve_failure", "rod_parting"]
+    r = simulate(well, fault_parameters(ids, 0.5))
+    improved = card_features("ifd", r.position, r.load, well.buoyant_rod_weight, well.fluid_load)
+    mean_relative_load = improved[:, (2 * HARMONICS - 1) + 2]  # after the descriptors and K1, K2
+    assert mean_relative_load[0] > mean_relative_load[1] > mean_relative_load[2]
+    assert mean_relative_load[0] - mean_relative_load[1] > 0.3  # SVF near F_smax, TVF near F_smin
+    # directly normalised, every bar fills the unit square: nothing says where it sits
+    x, y = direct_normalise(r.position, r.load)
+    assert np.allclose(y.min(axis=1), 0) and np.allclose(y.max(axis=1), 1)
+
+
+def test_unknown_set_and_missing_well_loads():
+    with pytest.raises(ValueError, match="unknown feature set"):
+        card_features("wavelets", X[None], F[None])
+    with pytest.raises(ValueError, match="static_load_min"):
+        card_features("ifd", X[None], F[None])

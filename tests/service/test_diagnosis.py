@@ -1,0 +1,241 @@
+"""Training a well's model through the real queue, and SCADA card intake against the real app:
+real Redis, a real worker, real ONNX files loaded by onnxruntime."""
+
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from rodpump.conditions import CONDITION_IDS
+from rodpump.dataset import measure
+from rodpump.solver import simulate_conditions
+from rodpump.wells import well_from_dict
+
+from .conftest import WELL_01, wait_for
+
+WELL_ID = "diag-1"
+CLEAR = ["normal", "standing_valve_failure", "traveling_valve_failure", "rod_parting", "gas_lock",
+         "insufficient_liquid", "pump_sticking"]
+
+
+def measured_cards(well, conditions, severity=0.6, seed=3):
+    result = simulate_conditions(well, conditions, severity, seed=seed, points=400)
+    positions, loads = measure(result.position, result.load, well.fluid_load,
+                               well.buoyant_rod_weight + well.fluid_load, np.random.default_rng(seed))
+    return [{"position": p.round(4).tolist(), "load": f.round(1).tolist()} for p, f in zip(positions, loads)]
+
+
+@pytest.fixture(scope="module")
+def trained(api, worker):
+    """The seed's well 1# registered and trained once (small training set to keep the suite quick)."""
+    import httpx
+
+    http = httpx.Client(base_url=api.url, timeout=30)
+    assert http.put(f"/v1/wells/{WELL_ID}", json=json.loads(WELL_01)).status_code in (200, 201)
+    well = well_from_dict(http.get(f"/v1/wells/{WELL_ID}").json()["well"])
+    before = http.post(f"/v1/wells/{WELL_ID}/cards", json=measured_cards(well, ["normal"])[0])
+    assert before.status_code == 200 and before.json()["model"] == "fleet"
+    first = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
+    second = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
+    assert first.status_code == second.status_code == 202
+    assert first.json()["job_id"] == second.json()["job_id"]  # no duplicate work
+    stages = []
+
+    def progressed():
+        job = http.get(first.json()["job_id"].join(["/v1/jobs/", ""])).json()
+        if not stages or stages[-1] != job["progress"]["stage"]:
+            stages.append(job["progress"]["stage"])
+        return job if job["status"] in ("finished", "failed") else None
+
+    job = wait_for(progressed, 300, 0.05, "training")
+    assert job["status"] == "finished", job
+    assert job["kind"] == "training" and job["result"]["activated"]
+    return well, job, stages
+
+
+def test_training_job_stores_and_activates_a_model(http, trained, model_dir):
+    well, job, stages = trained
+    seen = [s for s in stages if s in ("simulating", "features", "training", "exporting", "validating", "done")]
+    assert seen[0] in ("queued", "simulating") or seen[0] == "simulating"
+    assert "simulating" in seen and "training" in seen and seen[-1] == "done"
+    assert seen == sorted(seen, key=["simulating", "features", "training", "exporting", "validating",
+                                     "done"].index)
+    models = http.get(f"/v1/wells/{WELL_ID}/models").json()
+    assert models["active"] == job["result"]["version"] == "v0001"
+    version = models["versions"][0]
+    assert version["classifier"] in ("bpnn", "elm", "svm")
+    assert version["feature_set"] in ("ifd", "icm", "ifcc")
+    assert version["validation"]["accuracy"] > 0.9
+    assert set(version["validation"]["per_class_recall"]) == set(CONDITION_IDS)
+    assert len(version["candidates"]) == 9
+    meta = json.loads((model_dir / WELL_ID / "v0001" / "meta.json").read_text())
+    assert meta["export_check"]["label_mismatches"] == 0
+    assert meta["export_check"]["max_probability_difference"] <= 1e-4
+    assert meta["classes"] == list(CONDITION_IDS) and meta["well"]["pump"]["depth_m"] == pytest.approx(1930)
+    assert (model_dir / WELL_ID / "v0001" / "model.onnx").stat().st_size > 0
+
+
+def test_cards_are_diagnosed_by_the_well_model(http, trained):
+    well, _, _ = trained
+    for cid, card in zip(CLEAR, measured_cards(well, CLEAR)):
+        answer = http.post(f"/v1/wells/{WELL_ID}/cards", json=card)
+        assert answer.status_code == 200, answer.text
+        body = answer.json()
+        assert body["model"] == "v0001"
+        assert body["condition"] == cid, (cid, sorted(body["probabilities"].items(), key=lambda kv: -kv[1])[:3])
+        assert set(body["probabilities"]) == set(CONDITION_IDS)
+        assert sum(body["probabilities"].values()) == pytest.approx(1.0, abs=1e-3)
+        assert body["latency_ms"] < 1000
+
+
+def test_field_units_and_sample_times(http, trained):
+    well, _, _ = trained
+    card = measured_cards(well, ["standing_valve_failure"])[0]
+    n = len(card["position"])
+    field = {"position": (np.array(card["position"]) / 0.0254).tolist(), "position_unit": "in",
+             "load": (np.array(card["load"]) / 4.4482216152605).tolist(), "load_unit": "lbf",
+             "time": (np.arange(n) * well.period / n + 1000.0).tolist(), "measured_at": "2026-12-01T10:00:00Z"}
+    body = http.post(f"/v1/wells/{WELL_ID}/cards", json=field).json()
+    assert body["condition"] == "standing_valve_failure"
+    assert body["measured_at"] == "2026-12-01T10:00:00Z"
+
+
+def test_card_id_is_idempotent_and_history_is_kept(http, trained):
+    well, _, _ = trained
+    card = {**measured_cards(well, ["normal"])[0], "card_id": "scada-123", "measured_at": "2026-12-02T00:00:00Z"}
+    first = http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()
+    assert first["stored"] is True
+    again = http.post(f"/v1/wells/{WELL_ID}/cards", json={**card, "load": list(reversed(card["load"]))}).json()
+    assert again["stored"] is False and again["condition"] == first["condition"]
+    assert again["probabilities"] == first["probabilities"]
+    detail = http.get(f"/v1/wells/{WELL_ID}/cards/scada-123").json()
+    assert detail["condition"] == first["condition"] and len(detail["card"]["load_n"]) == len(card["load"])
+    history = http.get(f"/v1/wells/{WELL_ID}/cards", params={"limit": 500}).json()
+    ids = [item["card_id"] for item in history["items"]]
+    assert "scada-123" in ids and history["total"] >= 2
+    plot = http.get(f"/v1/wells/{WELL_ID}/cards/scada-123/plot.png")
+    assert plot.status_code == 200 and plot.headers["content-type"] == "image/png"
+    assert plot.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert http.get(f"/v1/wells/{WELL_ID}/cards/nope").status_code == 404
+
+
+def test_quality_flags(http, trained):
+    well, _, _ = trained
+    card = measured_cards(well, ["normal"])[0]
+    few = {"position": card["position"][::5], "load": card["load"][::5]}  # 80 points
+    assert "few_points" in http.post(f"/v1/wells/{WELL_ID}/cards", json=few).json()["quality"]
+    short = {"position": (np.array(card["position"]) * 0.5).tolist(), "load": card["load"]}
+    assert "stroke_mismatch" in http.post(f"/v1/wells/{WELL_ID}/cards", json=short).json()["quality"]
+    offset = {"position": card["position"], "load": (np.array(card["load"]) - 40000).tolist()}
+    assert "load_offset_suspected" in http.post(f"/v1/wells/{WELL_ID}/cards", json=offset).json()["quality"]
+    half = len(card["position"]) // 2
+    open_card = {"position": card["position"][:half + 60], "load": card["load"][:half + 60]}
+    assert "not_closed" in http.post(f"/v1/wells/{WELL_ID}/cards", json=open_card).json()["quality"]
+
+
+def test_batch_of_many_wells(http, trained):
+    well, _, _ = trained
+    cards = measured_cards(well, ["normal", "rod_parting", "traveling_valve_failure"])
+    items = [{"well_id": WELL_ID, **c} for c in cards]
+    items.append({"well_id": "no-such-well", **cards[0]})
+    items.append({"well_id": WELL_ID, "position": cards[0]["position"][:10], "load": cards[0]["load"][:10]})
+    items.append({"well_id": "diag-fleet-only", **cards[1]})
+    assert http.put("/v1/wells/diag-fleet-only", json=json.loads(WELL_01)).status_code in (200, 201)
+    body = http.post("/v1/cards:batch", json={"cards": items}).json()
+    results = body["results"]
+    assert [r["index"] for r in results] == list(range(len(items)))
+    assert [r.get("condition") for r in results[:3]] == ["normal", "rod_parting", "traveling_valve_failure"]
+    assert results[3]["error"]["code"] == "not_found"
+    assert results[4]["error"]["field"] == "position" and "points" in results[4]["error"]["message"]
+    assert results[5]["model"] == "fleet"
+    assert body["diagnosed"] == 4 and body["failed"] == 2
+
+
+def test_diagnose_without_a_well_uses_the_fleet_model(http, trained):
+    well, _, _ = trained
+    body = http.post("/v1/diagnose", json=measured_cards(well, ["insufficient_liquid"])[0]).json()
+    assert body["model"] == "fleet" and body["well_id"] is None
+    assert body["feature_set"] in ("shape", "fd", "cm", "fcc")
+    assert len(body["probabilities"]) == 16
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (lambda c: c.update(load=c["load"][:-1]), "load"),
+        (lambda c: c.update(position=c["position"][:30], load=c["load"][:30]), "position"),
+        (lambda c: c.update(position=c["position"] * 20, load=c["load"] * 20), "position"),
+        (lambda c: c.update(position=[1.0] * len(c["position"])), "position"),
+        (lambda c: c.update(time=[0.0] * len(c["position"])), "time[1]"),
+        (lambda c: c.update(load_unit="tonne"), "load_unit"),
+        (lambda c: c.update(position_unit="furlong"), "position_unit"),
+        (lambda c: c.update(load=[x * 1000 for x in c["load"]]), "load"),
+        (lambda c: c.update(load=["heavy"] * len(c["load"])), "load[0]"),
+        (lambda c: c.update(colour="red"), "colour"),
+        (lambda c: c.update(card_id="has spaces"), "card_id"),
+    ],
+)
+def test_bad_cards_are_refused_naming_the_field(http, trained, change, field):
+    well, _, _ = trained
+    card = measured_cards(well, ["normal"])[0]
+    change(card)
+    answer = http.post(f"/v1/wells/{WELL_ID}/cards", json=card)
+    assert answer.status_code == 422, answer.text
+    assert answer.json()["error"]["field"] == field
+
+
+def test_nan_in_a_card(http, trained):
+    well, _, _ = trained
+    card = measured_cards(well, ["normal"])[0]
+    text = json.dumps(card).replace(str(card["load"][5]), "NaN", 1)
+    answer = http.post(f"/v1/wells/{WELL_ID}/cards", content=text, headers={"content-type": "application/json"})
+    assert answer.status_code == 422
+    assert answer.json()["error"]["field"] in ("load[5]", "load")
+
+
+def test_activation_switches_versions_without_failed_requests(http, trained, model_dir):
+    from modelstore import ModelStore
+
+    well, _, _ = trained
+    store = ModelStore(model_dir)
+    current = store.load(WELL_ID, "v0001")
+    copy = store.write_version(WELL_ID, current.onnx_path.read_bytes(), {**current.meta, "note": "copy"})
+    card = measured_cards(well, ["normal"])[0]
+    seen, failures, stop = set(), [], threading.Event()
+
+    def post_cards():
+        import httpx
+
+        with httpx.Client(base_url=str(http.base_url), timeout=30) as client:
+            while not stop.is_set():
+                r = client.post(f"/v1/wells/{WELL_ID}/cards", json=card)
+                if r.status_code != 200:
+                    failures.append(r.text)
+                else:
+                    seen.add(r.json()["model"])
+
+    threads = [threading.Thread(target=post_cards) for _ in range(3)]
+    for t in threads:
+        t.start()
+    try:
+        import time
+
+        deadline = time.monotonic() + 20
+        while "v0001" not in seen and time.monotonic() < deadline:
+            time.sleep(0.02)
+        activated = http.post(f"/v1/wells/{WELL_ID}/models/{copy.version}/activate")
+        assert activated.status_code == 200 and activated.json()["active"] == copy.version
+        deadline = time.monotonic() + 20
+        while copy.version not in seen and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
+    assert failures == []
+    assert seen == {"v0001", copy.version}
+    # rollback
+    assert http.post(f"/v1/wells/{WELL_ID}/models/v0001/activate").json()["active"] == "v0001"
+    assert http.post(f"/v1/wells/{WELL_ID}/models/v0999/activate").status_code == 404
+    assert http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()["model"] == "v0001"

@@ -1,0 +1,86 @@
+"""Classifiers, their ONNX export (real files through onnxruntime) and a whole training run."""
+
+import numpy as np
+import pytest
+
+from modelstore import ModelStore
+from rodpump.conditions import CONDITION_IDS
+from rodpump.dataset import simulated_card_set
+from rodpump.features import card_features
+from tests.conftest import load_example
+from worker import training
+
+
+@pytest.fixture(scope="module")
+def data():
+    well = load_example("seed_well_01")
+    train = simulated_card_set(well, 12, seed=2)
+    valid = simulated_card_set(well, 6, seed=9, spread=1.5)
+    index = {c: i for i, c in enumerate(CONDITION_IDS)}
+    X = card_features("ifd", train.position, train.load, well.buoyant_rod_weight, well.fluid_load)
+    Xv = card_features("ifd", valid.position, valid.load, well.buoyant_rod_weight, well.fluid_load)
+    return well, (train, valid), X, np.array([index[c] for c in train.condition]), Xv, \
+        np.array([index[c] for c in valid.condition])
+
+
+@pytest.mark.parametrize("kind", training.CLASSIFIERS)
+def test_onnx_export_reproduces_the_model(data, kind):
+    _, _, X, y, Xv, yv = data
+    model = training.fit(kind, X.astype(np.float32).astype(float), y)
+    onnx_bytes = training.to_onnx(kind, model, X.shape[1])
+    check = training.verify_export(model, onnx_bytes, Xv)
+    assert check["label_mismatches"] == 0 and check["max_probability_difference"] <= 1e-4
+    labels, probabilities = training.onnx_session(onnx_bytes).run(None, {"features": Xv.astype(np.float32)})
+    assert probabilities.shape == (len(Xv), 16)
+    assert training.evaluate(model, Xv, yv)["accuracy"] > 0.7
+
+
+def test_a_wrong_export_is_refused(data):
+    _, _, X, y, Xv, _ = data
+    elm = training.fit("elm", X, y)
+    other = training.fit("elm", X, y, {"random_state": 5})
+    with pytest.raises(training.ExportMismatch):
+        training.verify_export(elm, training.to_onnx("elm", other, X.shape[1]), Xv)
+
+
+def test_failed_verification_activates_nothing(data, tmp_path, monkeypatch):
+    well, sets, *_ = data
+    store = ModelStore(tmp_path)
+    monkeypatch.setattr(training, "verify_export", lambda *a: (_ for _ in ()).throw(training.ExportMismatch("x")))
+    with pytest.raises(training.ExportMismatch):
+        training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm",))
+    assert store.versions("w") == [] and store.active_version("w") is None
+
+
+def test_training_run_stores_an_active_version(data, tmp_path):
+    well, sets, *_ = data
+    store = ModelStore(tmp_path)
+    stages = []
+    result = training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm", "svm"),
+                                      feature_sets=("ifd", "icm"), progress=lambda s, f: stages.append(s))
+    assert store.active_version("w") == result["version"] == "v0001"
+    meta = store.active("w").meta
+    assert meta["feature_set"] in ("ifd", "icm") and len(meta["candidates"]) == 4
+    assert meta["validation"]["accuracy"] == max(c["validation_accuracy"] for c in meta["candidates"])
+    assert ["features", "training", "exporting", "validating", "activating", "done"] == \
+        [s for i, s in enumerate(stages) if s != "training" or stages[i - 1] != "training"][:6]
+
+
+def test_genetic_optimisation_is_compared_with_plain_training(data, tmp_path):
+    well, sets, *_ = data
+    store = ModelStore(tmp_path)
+    result = training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm", "svm"),
+                                      feature_sets=("ifd",), optimise=True)
+    modes = {(c["classifier"], c["training"]) for c in result["candidates"]}
+    assert modes == {("elm", "plain"), ("elm", "genetic"), ("svm", "plain"), ("svm", "genetic")}
+    for c in result["candidates"]:
+        if c["training"] == "genetic":
+            history = c["ga_history"]
+            assert history == sorted(history, reverse=True)  # the elite never gets worse
+
+
+def test_genetic_search_minimises():
+    rng = np.random.default_rng(0)
+    best, score, history = training.genetic_search(lambda g: float(np.sum((g - 0.3) ** 2)),
+                                                   np.array([[-1.0, 1.0]] * 3), rng, 16, 15)
+    assert score < 0.01 and np.allclose(best, 0.3, atol=0.1)
