@@ -3,7 +3,8 @@ FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
-    MODEL_DIR=/data/models
+    MODEL_DIR=/data/models \
+    FLEET_MODEL_DIR=/app/models
 
 WORKDIR /app
 COPY pyproject.toml README.md ./
@@ -11,6 +12,8 @@ COPY rodpump ./rodpump
 COPY cli ./cli
 COPY service ./service
 COPY worker ./worker
+COPY modelstore ./modelstore
+COPY models ./models
 RUN pip install --no-cache-dir . \
     && useradd --create-home --uid 1000 rodpump \
     && mkdir -p /data/models \

@@ -9,7 +9,7 @@ condition                    fault parameter (FaultParameters field)            
 ===========================  ==================================================  =============
 gas_influence                free-gas volume fraction at the intake              0.1 -> 0.5
 gas_lock                     free-gas fraction of the chamber; clearance margin  0.7 -> 0.95
-insufficient_liquid          fillage = 1 - void fraction at a low intake press.  0.85 -> 0.3
+insufficient_liquid          fillage = 1 - void fraction at 5 % intake pressure  0.85 -> 0.3
 standing_valve_leak          SV leak: leaked volume / plunger displacement       0.2 -> 1.0
 standing_valve_failure       SV leak so large the TV never opens                 20 -> 100
 traveling_valve_leak         TV leak: leaked volume / plunger displacement       0.2 -> 1.0
@@ -17,13 +17,13 @@ traveling_valve_failure      TV leak so large the SV never opens                
 top_pump_bump                overtravel past the top stop [m]                    0.05 -> 0.4
 bottom_pump_bump             overtravel past the bottom stop [m]                 0.05 -> 0.4
 pump_sticking                sticking point / free plunger stroke                0.02 -> 0.3
-rod_parting                  depth of the break / string length                  0.95 -> 0.1
+rod_parting                  depth of the break / string length                  0.85 -> 0.1
 tubing_leak                  hole depth / pump depth; share of lift lost         0.3 -> 0.8;
                                                                                  0.5 -> 0.75
 plunger_out_of_barrel        S_ob / free plunger stroke                          0.95 -> 0.7
 heavy_oil                    liquid viscosity [Pa s]                             0.3 -> 5
-sand_production              impulse amplitude / Fo; impulses per stroke         0.05 -> 0.2;
-                                                                                 4 -> 20
+sand_production              impulse amplitude / Fo; impulses per stroke         0.08 -> 0.25;
+                                                                                 6 -> 20
 ===========================  ==================================================  =============
 
 Sticking is limited to the lower 30 % of the plunger's stroke: stuck higher, the string would go
@@ -36,9 +36,10 @@ travel, so a leak rounds the card's corners only once it rivals the plunger's di
 
 Ranges are also narrowed where the physics makes two conditions one at the surface: a tubing leak
 losing all the lift is a travelling-valve failure to the polished rod (both carry no fluid
-load), so the share of lift lost stays at 0.5 -> 0.75 (15 % to 60 % of Fo with the hole depth);
-heavy oil starts at 0.3 Pa s and sand impulses at 5 % of Fo, where they first stand out of a
-load cell's noise and the operating point's own variation.
+load), so the share of lift lost stays at 0.5 -> 0.75 (15 % to 60 % of Fo with the hole depth), and a
+rod parts no deeper than 85 % of the string (deeper, the bar is a travelling-valve failure's);
+heavy oil starts at 0.3 Pa s and sand impulses at 8 % of Fo (6 a stroke), where they first stand
+out of a load cell's noise, the stress-wave ripple and the operating point's own variation.
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition(2, "gas_influence", "gas influence", {"gas_fraction": (0.1, 0.5)}, {}),
     Condition(3, "gas_lock", "gas lock", {"gas_fraction": (0.7, 0.95)}, {"gas_lock_margin": 1.3}, produces=False),
     Condition(4, "insufficient_liquid", "insufficient liquid supply (fluid pound)",
-              {"gas_fraction": (0.15, 0.7)}, {"intake_pressure_scale": 0.0}),
+              {"gas_fraction": (0.15, 0.7)}, {"intake_pressure_scale": 0.05}),
     Condition(5, "standing_valve_leak", "SVL", {"sv_leak": (0.2, 1.0)}, {}),
     Condition(6, "standing_valve_failure", "SVF", {"sv_leak": (20.0, 100.0)}, {}, produces=False),
     Condition(7, "traveling_valve_leak", "TVL", {"tv_leak": (0.2, 1.0)}, {}),
@@ -76,13 +77,13 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition(9, "top_pump_bump", "TPB", {"top_overtravel": (0.05, 0.4)}, {}),
     Condition(10, "bottom_pump_bump", "BPB", {"bottom_overtravel": (0.05, 0.4)}, {}),
     Condition(11, "pump_sticking", "pump sticking", {"stick_fraction": (0.02, 0.3)}, {}, produces=False),
-    Condition(12, "rod_parting", "rod parting", {"parting_fraction": (0.95, 0.1)}, {}, produces=False),
+    Condition(12, "rod_parting", "rod parting", {"parting_fraction": (0.85, 0.1)}, {}, produces=False),
     Condition(13, "tubing_leak", "tubing leakage",
               {"tubing_leak_depth": (0.3, 0.8), "tubing_leak_share": (0.5, 0.75)}, {}, produces=False),
     Condition(14, "plunger_out_of_barrel", "POB", {"out_of_barrel_fraction": (0.95, 0.7)}, {}),
     Condition(15, "heavy_oil", "heavy oil effect", {"viscosity": (0.3, 5.0)}, {}),
     Condition(16, "sand_production", "sand production",
-              {"sand_amplitude": (0.05, 0.2), "sand_count": (4, 20)}, {}),
+              {"sand_amplitude": (0.08, 0.25), "sand_count": (6, 20)}, {}),
 )
 
 CONDITION_IDS: tuple[str, ...] = tuple(c.id for c in CONDITIONS)
@@ -105,7 +106,9 @@ class FaultParameters:
     ``gas_fraction`` free-gas volume fraction of the fluid entering through the SV [-];
     ``gas_lock_margin`` clearance volume as a multiple of the volume that just keeps both valves
     shut with the chamber's gas (>= 1 locks; NaN: the pump's own spacing) [-];
-    ``intake_pressure_scale`` pump intake pressure as (p_s - p_casing) scale, 1 = the well's [-];
+    ``intake_pressure_scale`` the pump intake pressure as a share of the well's, 1 = the well's [-]
+    (fluid pound: the barrel's void is at a twentieth of it, the pump sucking faster than the
+    formation delivers);
     ``sv_leak``, ``tv_leak`` leaked volume per stroke at full differential / swept volume [-];
     ``top_overtravel``, ``bottom_overtravel`` plunger travel past the stop [m] (0: no stop);
     ``stick_fraction`` sticking point / free plunger stroke above its bottom [-];

@@ -138,7 +138,7 @@ def _sand_force_table(amplitude, count, seed, fluid_load, steps):
         n = int(count[j])
         starts = np.sort(rng.uniform(0, 1, n))
         gaps = np.diff(np.append(starts, starts[0] + 1))
-        durations = gaps * rng.uniform(0.05, 0.3, n)
+        durations = gaps * rng.uniform(0.1, 0.4, n)
         size = amplitude[j] * fluid_load[j] * rng.uniform(0.3, 1.0, n) * np.sign(rng.uniform(-1, 1, n))
         for t0, d, f in zip(starts, durations, size):
             local = (phase - t0) % 1.0
@@ -182,7 +182,7 @@ def simulate(
     depth = well.pump.depth * pert.pump_depth  # [m]
     A_p = well.pump.plunger_area
     p_d_full = well.tubing_head_pressure + rho_f * GRAVITY * depth
-    p_s = well.casing_pressure + (well.pump_intake_pressure - well.casing_pressure) * pert.submergence * np.where(
+    p_s = (well.casing_pressure + (well.pump_intake_pressure - well.casing_pressure) * pert.submergence) * np.where(
         np.isnan(f.intake_pressure_scale), 1.0, f.intake_pressure_scale
     )
     p_s = np.minimum(p_s, 0.9 * p_d_full)

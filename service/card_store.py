@@ -33,21 +33,22 @@ def existing(redis: Redis, well_id: str, card_ids: list[str]) -> dict[str, dict]
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
     whether it was new. One round trip for the lot, then trimming of each well's history."""
+    wells = sorted({r["well_id"] for r in records})
     with redis.pipeline(transaction=False) as pipe:
         for r in records:
             pipe.set(card_key(r["well_id"], r["card_id"]), json.dumps(r, separators=(",", ":")), nx=True)
             pipe.zadd(index_key(r["well_id"]), {r["card_id"]: r["measured_at_epoch"]}, nx=True)
+        for well_id in wells:
+            pipe.zcard(index_key(well_id))
         outcome = pipe.execute()
     created = [bool(outcome[2 * i]) for i in range(len(records))]
-    for well_id in {r["well_id"] for r in records}:
-        _trim(redis, well_id, limit)
+    for well_id, count in zip(wells, outcome[2 * len(records):]):
+        if count > limit + max(1, limit // 50):  # trim in steps, not on every card
+            _trim(redis, well_id, count, limit)
     return created
 
 
-def _trim(redis: Redis, well_id: str, limit: int) -> None:
-    count = redis.zcard(index_key(well_id))
-    if count <= limit:
-        return
+def _trim(redis: Redis, well_id: str, count: int, limit: int) -> None:
     old = [c.decode() for c in redis.zrange(index_key(well_id), 0, count - limit - 1)]
     with redis.pipeline(transaction=True) as pipe:
         pipe.zrem(index_key(well_id), *old)

@@ -48,13 +48,19 @@ def put_well(redis: Redis, well_id: str, well: Well) -> tuple[StoredWell, bool]:
     return StoredWell(well_id, well, created_at, now), previous is None
 
 
+_parsed: dict[str, tuple[bytes, Well]] = {}  # well id -> (stored JSON, parsed well): skip re-validation
+
+
 def get_well(redis: Redis, well_id: str) -> StoredWell | None:
     record = redis.hgetall(well_key(well_id))
     if not record:
         return None
-    return StoredWell(
-        well_id, well_from_dict(json.loads(record[b"data"])), float(record[b"created_at"]), float(record[b"updated_at"])
-    )
+    data = record[b"data"]
+    cached = _parsed.get(well_id)
+    if cached is None or cached[0] != data:
+        cached = (data, well_from_dict(json.loads(data)))
+        _parsed[well_id] = cached
+    return StoredWell(well_id, cached[1], float(record[b"created_at"]), float(record[b"updated_at"]))
 
 
 def list_wells(redis: Redis, offset: int, limit: int) -> tuple[list[StoredWell], int]:

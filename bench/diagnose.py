@@ -1,0 +1,135 @@
+"""Card intake throughput and latency: the API under uvicorn (one process, pinned to one core),
+a load generator in this process on the other core, 200-point cards posted at concurrency 16 for
+``--seconds`` (>= 10) to a well with its own trained model; in the same run, GET /healthz at the
+same concurrency as the baseline; then one POST /v1/cards:batch of 1,000 cards.
+Prints one JSON object as its last line.
+
+    .venv/bin/python bench/diagnose.py [--seconds 12]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import statistics
+import time
+
+import httpx
+import numpy as np
+
+from _stack import ROOT, stack
+
+from rodpump.conditions import CONDITION_IDS  # noqa: E402
+from rodpump.dataset import measure  # noqa: E402
+from rodpump.solver import simulate_conditions  # noqa: E402
+from rodpump.wells import well_from_dict  # noqa: E402
+
+CONCURRENCY = 16
+WELL_ID = "bench-1"
+
+
+def cards(well, n=64, points=200):
+    ids = [CONDITION_IDS[i % 16] for i in range(n)]
+    result = simulate_conditions(well, ids, 0.5, seed=1, points=400)
+    rng = np.random.default_rng(1)
+    positions, loads = measure(result.position, result.load, well.fluid_load,
+                               well.buoyant_rod_weight + well.fluid_load, rng,
+                               {"noise": 0.005, "offset": 0.02, "gain": 0.02, "points_min": points,
+                                "points_max": points})
+    return [{"position": p.round(4).tolist(), "load": f.round(1).tolist()} for p, f in zip(positions, loads)]
+
+
+async def load(host: str, port: int, requests: list[bytes], seconds: float) -> tuple[list[float], int]:
+    """Keep-alive HTTP/1.1 clients, one request in flight each; returns latencies [s] and errors."""
+    latencies: list[float] = []
+    errors = 0
+    deadline = time.perf_counter() + seconds
+
+    async def client(k: int):
+        nonlocal errors
+        reader, writer = await asyncio.open_connection(host, port)
+        i = k
+        while time.perf_counter() < deadline:
+            start = time.perf_counter()
+            writer.write(requests[i % len(requests)])
+            await writer.drain()
+            status = await reader.readline()
+            length = 0
+            while True:
+                line = await reader.readline()
+                if line in (b"\r\n", b""):
+                    break
+                if line.lower().startswith(b"content-length:"):
+                    length = int(line.split(b":")[1])
+            await reader.readexactly(length)
+            latencies.append(time.perf_counter() - start)
+            if not status.startswith(b"HTTP/1.1 200"):
+                errors += 1
+            i += CONCURRENCY
+        writer.close()
+
+    await asyncio.gather(*(client(k) for k in range(CONCURRENCY)))
+    return latencies, errors
+
+
+def request_bytes(method: str, path: str, body: dict | None, host: str) -> bytes:
+    payload = b"" if body is None else json.dumps(body).encode()
+    head = f"{method} {path} HTTP/1.1\r\nHost: {host}\r\nContent-Type: application/json\r\n" \
+           f"Content-Length: {len(payload)}\r\n\r\n"
+    return head.encode() + payload
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seconds", type=float, default=12.0)
+    args = parser.parse_args()
+    well_data = json.loads((ROOT / "examples" / "wells" / "seed_well_01.json").read_text())
+    well = well_from_dict(well_data)
+    card_bodies = cards(well)
+    cpus = sorted(os.sched_getaffinity(0))
+    api_cpu, load_cpu = (cpus[0], cpus[1]) if len(cpus) > 1 else (None, None)
+    with stack(workers=1, api_cpu=api_cpu) as url:
+        if load_cpu is not None:
+            os.sched_setaffinity(0, {load_cpu})
+        with httpx.Client(base_url=url, timeout=120) as http:
+            http.put(f"/v1/wells/{WELL_ID}", json=well_data).raise_for_status()
+            job_id = http.post(f"/v1/wells/{WELL_ID}/models", json={}).json()["job_id"]
+            while http.get(f"/v1/jobs/{job_id}").json()["status"] not in ("finished", "failed"):
+                time.sleep(0.5)
+            model = http.get(f"/v1/wells/{WELL_ID}/models").json()["active"]
+            host, port = url.split("//")[1].split(":")
+            posts = [request_bytes("POST", f"/v1/wells/{WELL_ID}/cards", c, host) for c in card_bodies]
+            asyncio.run(load(host, int(port), posts, 2.0))  # warm-up
+            latencies, errors = asyncio.run(load(host, int(port), posts, args.seconds))
+            baseline, _ = asyncio.run(load(host, int(port), [request_bytes("GET", "/healthz", None, host)],
+                                           min(args.seconds, 10.0)))
+            batch = {"cards": [{"well_id": WELL_ID, **card_bodies[i % len(card_bodies)]} for i in range(1000)]}
+            batch_times = []
+            for _ in range(3):
+                start = time.perf_counter()
+                reply = http.post("/v1/cards:batch", json=batch)
+                batch_times.append(time.perf_counter() - start)
+                assert reply.status_code == 200 and reply.json()["diagnosed"] == 1000, reply.text[:300]
+    ordered = sorted(latencies)
+    rate = len(latencies) / args.seconds
+    baseline_rate = len(baseline) / min(args.seconds, 10.0)
+    print(json.dumps({
+        "cards_per_second": round(rate, 1),
+        "p50_ms": round(1e3 * statistics.median(ordered), 2),
+        "p99_ms": round(1e3 * ordered[int(0.99 * (len(ordered) - 1))], 2),
+        "baseline_per_second": round(baseline_rate, 1),
+        "ratio_to_baseline": round(rate / baseline_rate, 3),
+        "batch_1000_seconds": round(statistics.median(batch_times), 3),
+        "errors": errors,
+        "requests": len(latencies),
+        "concurrency": CONCURRENCY,
+        "model": model,
+        "api_cpu": api_cpu,
+        "load_cpu": load_cpu,
+    }))
+
+
+if __name__ == "__main__":
+    main()
