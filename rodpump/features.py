@@ -56,27 +56,34 @@ def fourier_descriptors(x: np.ndarray, y: np.ndarray, harmonics: int = HARMONICS
     return np.abs(Z[:, ks]) / first
 
 
-def _polygon_moments(x: np.ndarray, y: np.ndarray, p: int, q: int) -> np.ndarray:
-    """Raw area moment m_pq of closed polygons (B, n) by Green's theorem (exact for polygons, via
-    8-point Gauss-Legendre per edge, exact for the low-order polynomials along straight edges)."""
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
+_GAUSS_T = 0.5 * (_GAUSS_NODES + 1)  # on [0, 1]
+_GAUSS_W = 0.5 * _GAUSS_WEIGHTS
+
+
+def _polygon_moments(x: np.ndarray, y: np.ndarray, orders) -> dict[tuple[int, int], np.ndarray]:
+    """Raw area moments m_pq of closed polygons (B, n) by Green's theorem,
+    m_pq = 1/(p+1) closed-integral x^(p+1) y^q dy, with 8-point Gauss-Legendre per edge (exact for
+    these low-order polynomials along straight edges)."""
     x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-    # m_pq = 1/(p+1) * closed integral of x^(p+1) y^q dy along the boundary
-    nodes, weights = np.polynomial.legendre.leggauss(8)
-    t = 0.5 * (nodes + 1)
-    w = 0.5 * weights
-    xs = x[..., None] + (x1 - x)[..., None] * t
-    ys = y[..., None] + (y1 - y)[..., None] * t
-    integrand = xs ** (p + 1) * ys**q * (y1 - y)[..., None]
-    return np.sum(integrand * w, axis=(1, 2)) / (p + 1)
+    xs = x[..., None] + (x1 - x)[..., None] * _GAUSS_T
+    ys = y[..., None] + (y1 - y)[..., None] * _GAUSS_T
+    weight = (y1 - y)[..., None] * _GAUSS_W
+    x_power = {1: xs}
+    y_power = {0: 1.0, 1: ys}
+    for k in range(2, 5):
+        x_power[k] = x_power[k - 1] * xs
+    for k in range(2, 4):
+        y_power[k] = y_power[k - 1] * ys
+    return {(p, q): np.sum(x_power[p + 1] * y_power[q] * weight, axis=(1, 2)) / (p + 1) for p, q in orders}
 
 
 def curve_moments(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Hu's seven moment invariants of the card's enclosed region (centred, scale-normalised),
     as sign(h) log10(|h|) (Hu 1962); thin cards (bars) are kept apart by their tiny area."""
-    m00 = _polygon_moments(x, y, 0, 0)
-    sign = np.where(m00 < 0, -1.0, 1.0)  # orientation-independent
-    m = {(p, q): sign * _polygon_moments(x, y, p, q) for p, q in
-         [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)]}
+    raw = _polygon_moments(x, y, [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)])
+    sign = np.where(raw[(0, 0)] < 0, -1.0, 1.0)  # orientation-independent
+    m = {order: sign * value for order, value in raw.items()}
     area = np.maximum(m[(0, 0)], 1e-9)
     cx, cy = m[(1, 0)] / area, m[(0, 1)] / area
     mu20 = m[(2, 0)] - cx * m[(1, 0)]
@@ -155,18 +162,15 @@ def roughness(y: np.ndarray, harmonics: int = 20) -> np.ndarray:
 def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
     """Mean normalised load in ``bins`` position bins of the upstroke and of the downstroke: the
     card's outline at low resolution, which keeps where a feature happens (top or bottom)."""
+    rows, n = x.shape
     top = np.argmax(x, axis=1)
-    up = np.arange(x.shape[1])[None, :] <= top[:, None]
-    index = np.clip((x * bins).astype(int), 0, bins - 1)
-    out = np.empty((x.shape[0], 2 * bins))
-    for b in range(bins):
-        for j, branch in enumerate((up, ~up)):
-            sel = branch & (index == b)
-            count = sel.sum(axis=1)
-            out[:, j * bins + b] = np.where(count > 0, np.sum(np.where(sel, y, 0.0), axis=1) / np.maximum(count, 1),
-                                            np.nan)
+    down = (np.arange(n)[None, :] > top[:, None]).astype(int)
+    cell = np.clip((x * bins).astype(int), 0, bins - 1) + bins * down + 2 * bins * np.arange(rows)[:, None]
+    sums = np.bincount(cell.ravel(), weights=y.ravel(), minlength=2 * bins * rows).reshape(rows, 2 * bins)
+    counts = np.bincount(cell.ravel(), minlength=2 * bins * rows).reshape(rows, 2 * bins)
+    out = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
     # bins a sparse card skips take the branch's mean
-    fill = np.nanmean(out.reshape(x.shape[0], 2, bins), axis=2).repeat(bins, axis=1)
+    fill = np.nanmean(out.reshape(rows, 2, bins), axis=2).repeat(bins, axis=1)
     return np.where(np.isnan(out), fill, out)
 
 

@@ -13,11 +13,13 @@ from .settings import Settings
 WELL_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 
 
-def get_app_settings(request: Request) -> Settings:
+# Dependencies are async so FastAPI runs them on the event loop: a plain def would cost a
+# thread-pool hand-off each, on every request.
+async def get_app_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_redis(request: Request) -> Redis:
+async def get_redis(request: Request) -> Redis:
     return request.app.state.redis
 
 
@@ -30,7 +32,7 @@ def require(*roles: str):
     """A dependency admitting requests whose API key has one of ``roles`` (any request when the
     service runs without keys). The key comes in ``X-API-Key`` or ``Authorization: Bearer``."""
 
-    def check(
+    async def check(
         settings: SettingsDep,
         x_api_key: Annotated[str | None, Header()] = None,
         authorization: Annotated[str | None, Header()] = None,

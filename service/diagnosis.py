@@ -91,8 +91,8 @@ def record(card: PreparedCard, well_id: str | None, model: LoadedModel, result, 
         "measured_at_epoch": card.measured_at.timestamp(),
         "received_at": received.isoformat().replace("+00:00", "Z"),
         "latency_ms": round(1e3 * (time.perf_counter() - started), 3),
-        "card": {"position_m": np.round(card.position, 5).tolist(), "load_n": np.round(card.load, 2).tolist(),
-                 "time_s": None if card.time is None else card.time.tolist()},
+        "card": {"position_m": np.round(card.position, 5), "load_n": np.round(card.load, 2),
+                 "time_s": card.time},
     }
 
 

@@ -12,8 +12,10 @@ router = APIRouter(tags=["cards"])
 CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 
 
+# The intake is CPU-bound and its Redis calls take tens of microseconds: it runs on the event loop
+# (async def) rather than paying a thread hand-off per card.
 @router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis)
-def post_card(well_id: WellId, card: CardIn, request: Request, redis: RedisDep, settings: SettingsDep,
+async def post_card(well_id: WellId, card: CardIn, request: Request, redis: RedisDep, settings: SettingsDep,
               _: ScadaAccess) -> dict:
     """Diagnose one measured card with the well's model (the fleet model until it has one) and
     store it in the well's history. Re-posting a ``card_id`` returns the stored result."""
