@@ -120,8 +120,8 @@ def test_serve_starts_and_stops_cleanly(tmp_path, stop_signal):
                 return False
 
         wait_for(ready, 15, 0.2, "rodpump serve")
+        wait_for(lambda: f"API at {url}" in (tmp_path / "serve.log").read_text(), 15, 0.1, "the printed URL")
         assert time.monotonic() - started < 15
-        assert f"API at {url}" in (tmp_path / "serve.log").read_text()
         assert httpx.put(url + "/v1/wells/w", json=json.loads(WELL_01)).status_code == 201
         children = process_tree(serve.pid)
         assert len(children) >= 4  # redis, two workers, the API
