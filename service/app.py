@@ -8,11 +8,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from redis import Redis
 
+from .batching import CardBatcher
 from .errors import install_handlers
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
 from .registry import ModelRegistry
 from .routes import cards, health, jobs, metrics, models, simulations, wells
+from .services import diagnose_submitted
 from .settings import Settings, get_settings
 
 log = logging.getLogger("rodpump.service")
@@ -23,6 +25,27 @@ def connect_redis(url: str) -> Redis:
     return Redis.from_url(url, socket_connect_timeout=1.0, socket_timeout=5.0, health_check_interval=5)
 
 
+def _document_raw_bodies(app: FastAPI) -> None:
+    """The card routes parse their bodies themselves (for speed); put those body models into the
+    OpenAPI components their routes refer to."""
+    from fastapi.openapi.utils import get_openapi  # noqa: PLC0415
+    from pydantic.json_schema import models_json_schema  # noqa: PLC0415
+
+    from .schemas import CardBatch, CardIn  # noqa: PLC0415
+
+    def openapi():
+        if app.openapi_schema is None:
+            schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                                 routes=app.routes)
+            _, extra = models_json_schema([(CardIn, "validation"), (CardBatch, "validation")],
+                                          ref_template="#/components/schemas/{model}")
+            schema.setdefault("components", {}).setdefault("schemas", {}).update(extra.get("$defs", {}))
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
@@ -31,12 +54,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if not settings.redis_url:
             raise RuntimeError("REDIS_URL is not set (rodpump serve sets it after starting its own Redis)")
         app.state.redis = connect_redis(settings.redis_url)
+        app.state.batcher = CardBatcher(
+            lambda items: diagnose_submitted(app.state.redis, app.state.registry, settings, items))
+        app.state.batcher.start()
         if not settings.key_roles():
             log.warning("*** NO API KEYS CONFIGURED: the API is OPEN to anyone who can reach it. "
                         "Set API_KEYS=key:role,... (roles scada, operator, admin). ***")
         try:
             yield
         finally:
+            await app.state.batcher.stop()
             app.state.redis.close()
 
     app = FastAPI(
@@ -52,6 +79,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (health.router, wells.router, models.router, cards.router, simulations.router, jobs.router,
                    metrics.router):
         app.include_router(router)
+    _document_raw_bodies(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     return app

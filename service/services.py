@@ -202,19 +202,33 @@ def _diagnose_group(redis, registry, settings, well_id, stroke_length, cards, st
     return results
 
 
-def diagnose_card(redis, registry, settings, well_id: str | None, card) -> dict:
-    started = time.perf_counter()
-    received = datetime.now(timezone.utc)
-    stroke = None
-    if well_id is not None:
-        stored = store.get_well(redis, well_id)
-        if stored is None:
-            raise NotFound("well", well_id)
-        stroke = stored.well.stroke_length
-    result = _diagnose_group(redis, registry, settings, well_id, stroke, [card], started, received)[0]
-    if isinstance(result, ApiError):
-        raise result
-    return result
+def diagnose_submitted(redis, registry, settings, items: list) -> list:
+    """Diagnose cards submitted one by one (the micro-batcher's handler): items are
+    (well_id or None, card, started, received); returns a result dict or an exception per item."""
+    results: list = [None] * len(items)
+    groups: dict = {}
+    for i, (well_id, *_rest) in enumerate(items):
+        groups.setdefault(well_id, []).append(i)
+    for well_id, members in groups.items():
+        stroke = None
+        if well_id is not None:
+            stored = store.get_well(redis, well_id)
+            if stored is None:
+                for i in members:
+                    results[i] = NotFound("well", well_id)
+                continue
+            stroke = stored.well.stroke_length
+        started = min(items[i][2] for i in members)
+        outcome = _diagnose_group(redis, registry, settings, well_id, stroke, [items[i][1] for i in members],
+                                  started, items[members[0]][3])
+        for i, r in zip(members, outcome):
+            results[i] = r
+    # each answer's latency is its own, from when its request arrived
+    now = time.perf_counter()
+    for (_, _, started, _), r in zip(items, results):
+        if isinstance(r, dict) and r.get("stored"):
+            r["latency_ms"] = round(1e3 * (now - started), 3)
+    return results
 
 
 def diagnose_batch(redis, registry, settings, cards) -> dict:

@@ -1,37 +1,64 @@
 from __future__ import annotations
 
+import time
+from datetime import datetime, timezone
 from typing import Annotated
 
+import orjson
 from fastapi import APIRouter, Path, Query, Request, Response
+from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from ..deps import ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
 from ..schemas import CardBatch, CardIn, Diagnosis
-from ..services import card_detail, card_history, card_plot, diagnose_batch, diagnose_card
+from ..services import card_detail, card_history, card_plot, diagnose_batch
 
 router = APIRouter(tags=["cards"])
+
+
+def _body_schema(name: str) -> dict:
+    return {"requestBody": {"required": True, "content": {"application/json": {
+        "schema": {"$ref": f"#/components/schemas/{name}"}}}}}
+
+
+def parse_body(model, body: bytes):
+    """A card body parsed by pydantic's JSON parser in one pass: FastAPI's generic body handling
+    costs about as much as the diagnosis itself. Errors become FastAPI's own 422s."""
+    try:
+        return model.model_validate_json(body)
+    except ValidationError as exc:
+        raise RequestValidationError([{**e, "loc": ("body", *e["loc"])} for e in exc.errors()]) from None
 CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 
 
-# The intake is CPU-bound and its Redis calls take tens of microseconds: it runs on the event loop
-# (async def) rather than paying a thread hand-off per card.
-@router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis)
-async def post_card(well_id: WellId, card: CardIn, request: Request, redis: RedisDep, settings: SettingsDep,
-              _: ScadaAccess) -> dict:
+# Single cards go through the app's micro-batcher (service/batching.py): concurrent posts are
+# diagnosed together, which is what makes the intake fast.
+@router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
+async def post_card(well_id: WellId, request: Request, _: ScadaAccess) -> Response:
     """Diagnose one measured card with the well's model (the fleet model until it has one) and
     store it in the well's history. Re-posting a ``card_id`` returns the stored result."""
-    return diagnose_card(redis, request.app.state.registry, settings, well_id, card)
+    started = time.perf_counter()
+    card = parse_body(CardIn, await request.body())
+    result = await request.app.state.batcher.submit((well_id, card, started, datetime.now(timezone.utc)))
+    return Response(orjson.dumps(result), media_type="application/json")
 
 
-@router.post("/v1/cards:batch")
-def post_batch(batch: CardBatch, request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess) -> dict:
+@router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))
+async def post_batch(request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
-    return diagnose_batch(redis, request.app.state.registry, settings, batch.cards)
+    batch = parse_body(CardBatch, await request.body())
+    result = await run_in_threadpool(diagnose_batch, redis, request.app.state.registry, settings, batch.cards)
+    return Response(orjson.dumps(result), media_type="application/json")
 
 
-@router.post("/v1/diagnose", response_model=Diagnosis)
-def post_diagnose(card: CardIn, request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess) -> dict:
+@router.post("/v1/diagnose", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
+async def post_diagnose(request: Request, _: ScadaAccess) -> Response:
     """A card of no registered well: the fleet model's answer (shape only). Not stored."""
-    return diagnose_card(redis, request.app.state.registry, settings, None, card)
+    started = time.perf_counter()
+    card = parse_body(CardIn, await request.body())
+    result = await request.app.state.batcher.submit((None, card, started, datetime.now(timezone.utc)))
+    return Response(orjson.dumps(result), media_type="application/json")
 
 
 @router.get("/v1/wells/{well_id}/cards")

@@ -84,3 +84,13 @@ def test_metrics_count_requests_and_jobs(http):
     assert 'rodpump_http_requests_total{method="GET",route="/healthz",status="200"}' in text
     assert "rodpump_http_request_duration_seconds_bucket" in text
     assert 'rodpump_jobs{queue="simulate",state="finished"}' in text
+
+
+def test_openapi_references_resolve(http):
+    spec = http.get("/openapi.json").json()
+    text = json.dumps(spec)
+    import re
+
+    for name in set(re.findall(r'"#/components/schemas/([^"]+)"', text)):
+        assert name in spec["components"]["schemas"], name
+    assert spec["paths"]["/v1/wells/{well_id}/cards"]["post"]["requestBody"]
