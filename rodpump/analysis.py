@@ -1,0 +1,131 @@
+"""Card quantities: static load lines, the downhole (pump) card computed from a surface card,
+plunger strokes, pump fillage and production estimates.
+
+The downhole card is computed by the diagnostic wave-equation method in Gibbs' form (Gibbs 1963,
+SPE-588-PA; physics.md section 1): the surface position and load, as Fourier series over one
+stroke, are carried down each taper of the damped rod string by the exact transfer matrix of
+the damped wave equation for each harmonic, the static buoyant weight by the mean term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .solver import viscous_damping_coefficient
+from .wells import GRAVITY, Well
+
+HARMONICS = 30  # Fourier harmonics carried down the string (higher ones are noise at the pump)
+
+
+def static_load_lines(well: Well) -> tuple[float, float]:
+    """(F_smax, F_smin) [N]: the upper and lower static load lines of the polished rod, seed
+    Eq. 33 with no Coulomb friction (vertical well): F_smin = W_rf, F_smax = W_rf + Fo."""
+    return well.buoyant_rod_weight + well.fluid_load, well.buoyant_rod_weight
+
+
+def damping_per_taper(well: Well, viscosity: float | None = None) -> np.ndarray:
+    """Viscous damping coefficient c [1/s] of each taper: the dimensionless nu as
+    c = nu pi a_avg / 2L (physics.md section 1) plus the liquid's friction (seed Eq. 2).
+    ``viscosity`` [Pa s] overrides the well's."""
+    travel = sum(t.length / t.wave_speed for t in well.rods)
+    c_nu = well.damping * np.pi * (well.rod_length / travel) / (2 * well.rod_length)
+    mu = well.fluid.viscosity if viscosity is None else viscosity
+    tubing_area = np.pi * well.tubing.inner_diameter**2 / 4
+    return np.array([c_nu + viscous_damping_coefficient(mu, t.area, tubing_area) / (t.density * t.area)
+                     for t in well.rods])
+
+
+@dataclass(frozen=True)
+class DownholeCard:
+    """``position`` [m] plunger height above its lowest point, ``load`` [N] pump load (tension at
+    the bottom of the string), both at the surface card's sample times; ``gross_stroke`` [m]."""
+
+    position: np.ndarray
+    load: np.ndarray
+    gross_stroke: float
+
+
+def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: float | None = None,
+                  harmonics: int = HARMONICS, viscosity: float | None = None) -> DownholeCard:
+    """The pump card under a surface card ``position`` [m], ``load`` [N] sampled at equal time
+    steps over one stroke of ``period`` [s] (default: the well's).
+
+    For harmonic k (omega = 2 pi k / T) the damped wave equation rho A u_tt = EA u_xx - c rho A u_t
+    gives U'' = lambda^2 U, lambda^2 = (-omega^2 + i omega c) / a^2, and over a taper of length L
+    [U, F](L) = [[cosh lL, sinh lL / (EA l)], [EA l sinh lL, cosh lL]] [U, F](0), with F = EA U_x
+    the tension and u measured downwards. The mean load loses the taper's buoyant weight.
+    """
+    position = np.asarray(position, dtype=float)
+    load = np.asarray(load, dtype=float)
+    n = position.size
+    period = well.period if period is None else period
+    U = np.fft.rfft(-position) / n  # downward displacement of the polished rod
+    F = np.fft.rfft(load) / n
+    keep = min(harmonics, U.size - 1)
+    U[keep + 1:] = 0
+    F[keep + 1:] = 0
+    omega = 2 * np.pi * np.arange(U.size) / period
+    c = damping_per_taper(well, viscosity)
+    for taper, damping in zip(well.rods, c):
+        EA = taper.youngs_modulus * taper.area
+        lam = np.sqrt((-(omega[1:] ** 2) + 1j * omega[1:] * damping) / taper.wave_speed**2)
+        ch, sh = np.cosh(lam * taper.length), np.sinh(lam * taper.length)
+        U_next = U[1:] * ch + F[1:] * sh / (EA * lam)
+        F_next = EA * lam * U[1:] * sh + F[1:] * ch
+        U[1:], F[1:] = U_next, F_next
+        buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
+        U[0] += (F[0] - buoyant / 2) * taper.length / EA  # static stretch of the taper
+        F[0] -= buoyant
+    u_pump = np.fft.irfft(U * n, n=n)
+    pump_load = np.fft.irfft(F * n, n=n)
+    plunger = -(u_pump - u_pump.max())  # height above the lowest point
+    return DownholeCard(plunger, pump_load, float(np.ptp(plunger)))
+
+
+def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> float:
+    """Pump fillage [-] from a downhole card: the share of the downstroke the plunger travels
+    before the load falls through the middle between its upper and lower load lines (the
+    travelling valve opening on liquid); 1 for a full pump."""
+    top = int(np.argmax(pump_position))
+    down_x = np.concatenate([pump_position[top:], pump_position[:1]])
+    down_f = np.concatenate([pump_load[top:], pump_load[:1]])
+    upper, lower = np.percentile(pump_load, 90), np.percentile(pump_load, 10)
+    middle = 0.5 * (upper + lower)
+    below = np.flatnonzero(down_f < middle)
+    if below.size == 0:
+        return 0.0
+    stroke = max(np.ptp(pump_position), 1e-9)
+    return float(np.clip((down_x[below[0]] - pump_position.min()) / stroke, 0.0, 1.0))
+
+
+def effective_stroke(pump_position: np.ndarray, pump_load: np.ndarray) -> float:
+    """Effective plunger stroke [m] = fillage x gross stroke (the travel that displaces liquid)."""
+    return pump_fillage(pump_position, pump_load) * float(np.ptp(pump_position))
+
+
+def pump_displacement(well: Well, plunger_stroke: float) -> float:
+    """Liquid rate [m3/d] of a full, tight pump: Q = 1440 N A_p S_p (physics.md section 3)."""
+    return 1440.0 * well.strokes_per_minute * well.pump.plunger_area * plunger_stroke
+
+
+def card_analysis(position: np.ndarray, load: np.ndarray, well: Well) -> dict:
+    """The card quantities a diagnosis answer carries (SI, unit-suffixed keys)."""
+    f_smax, f_smin = static_load_lines(well)
+    pump = downhole_card(position, load, well)
+    fill = pump_fillage(pump.position, pump.load)
+    theoretical = pump_displacement(well, well.stroke_length)
+    return {
+        "static_load_max_n": f_smax,
+        "static_load_min_n": f_smin,
+        "polished_rod_load_max_n": float(np.max(load)),
+        "polished_rod_load_min_n": float(np.min(load)),
+        "gross_plunger_stroke_m": pump.gross_stroke,
+        "effective_plunger_stroke_m": fill * pump.gross_stroke,
+        "pump_fillage": fill,
+        "theoretical_displacement_m3_per_day": theoretical,
+        "liquid_rate_estimate_m3_per_day": pump_displacement(well, fill * pump.gross_stroke),
+        "downhole_card": {"position_m": np.round(pump.position, 4).tolist(),
+                          "load_n": np.round(pump.load, 1).tolist()},
+    }

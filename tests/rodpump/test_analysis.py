@@ -1,0 +1,42 @@
+"""The downhole card computed from a surface card against the simulator's own pump card."""
+
+import numpy as np
+import pytest
+
+from rodpump.analysis import card_analysis, downhole_card, pump_fillage, static_load_lines
+from rodpump.solver import simulate_conditions
+from tests.conftest import load_example
+
+WELLS = ["seed_well_01", "seed_well_06", "rp11l_example", "fibreglass_steel"]
+
+
+@pytest.mark.parametrize("name", WELLS)
+@pytest.mark.parametrize("cid, severity", [("normal", 0.5), ("gas_influence", 0.5), ("insufficient_liquid", 0.5),
+                                           ("traveling_valve_leak", 0.5)])
+def test_downhole_card_matches_the_simulated_pump_card(name, cid, severity):
+    well = load_example(name)
+    r = simulate_conditions(well, [cid], severity, points=400)
+    card = downhole_card(r.position[0], r.load[0], well)
+    rms = np.sqrt(np.mean((card.load - r.pump_load[0]) ** 2))
+    assert rms <= 0.05 * r.fluid_load[0]
+    assert card.gross_stroke == pytest.approx(r.plunger_stroke[0], rel=0.03)
+
+
+@pytest.mark.parametrize("name", WELLS)
+def test_fillage_of_fluid_pound_cards(name):
+    well = load_example(name)
+    severities = np.linspace(0.0, 1.0, 6)
+    r = simulate_conditions(well, ["insufficient_liquid"] * 6, severities, points=400)
+    for i in range(6):
+        card = downhole_card(r.position[i], r.load[i], well)
+        assert pump_fillage(card.position, card.load) == pytest.approx(r.fillage[i], abs=0.05)
+
+
+def test_full_pump_and_analysis_record(well_1):
+    r = simulate_conditions(well_1, ["normal"], 0.5, points=400)
+    analysis = card_analysis(r.position[0], r.load[0], well_1)
+    assert (analysis["static_load_max_n"], analysis["static_load_min_n"]) == static_load_lines(well_1)
+    assert analysis["pump_fillage"] == pytest.approx(1.0, abs=0.01)
+    assert analysis["gross_plunger_stroke_m"] == pytest.approx(r.plunger_stroke[0], rel=0.01)
+    assert analysis["liquid_rate_estimate_m3_per_day"] == pytest.approx(r.liquid_rate[0], rel=0.03)
+    assert analysis["theoretical_displacement_m3_per_day"] > analysis["liquid_rate_estimate_m3_per_day"]
