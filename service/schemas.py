@@ -112,6 +112,8 @@ class Diagnosis(BaseModel):
     model: str
     feature_set: str
     quality: list[str]
+    analysis: dict[str, float] | None = Field(None, description="static load lines, peak loads, plunger strokes, "
+                                              "fillage, theoretical and estimated rate [N], [m], [m3/d]")
     measured_at: str | None
     latency_ms: float
     stored: bool = Field(description="false when the card_id was already stored: the stored result is returned")

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from redis import Redis
 
+from rodpump.analysis import card_analysis
 from rodpump.wells import well_from_dict
 
 from . import card_store, diagnosis, store
@@ -174,7 +175,7 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 # Card intake
 
 
-def _diagnose_group(redis, registry, settings, well_id, stroke_length, cards, started, received):
+def _diagnose_group(redis, registry, settings, well_id, well, cards, started, received):
     """Diagnose and store cards of one well (or of no well when ``well_id`` is None). Returns a
     result or an ApiError per card, in order."""
     results: list = [None] * len(cards)
@@ -186,13 +187,13 @@ def _diagnose_group(redis, registry, settings, well_id, stroke_length, cards, st
             results[i] = diagnosis.public(known[card.card_id], stored=False)
             continue
         try:
-            todo.append((i, diagnosis.check_card(card, stroke_length, received)))
+            todo.append((i, diagnosis.check_card(card, None if well is None else well.stroke_length, received)))
         except ApiError as exc:
             results[i] = exc
     if todo:
         model = registry.fleet() if well_id is None else registry.for_well(well_id)
         classified = diagnosis.classify(model, [p for _, p in todo])
-        records = [diagnosis.record(p, well_id, model, r, started, received) for (_, p), r in zip(todo, classified)]
+        records = [diagnosis.record(p, well_id, model, r, started, received, well) for (_, p), r in zip(todo, classified)]
         created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
         for (i, prepared), rec, new in zip(todo, records, created):
             if new:
@@ -210,16 +211,16 @@ def diagnose_submitted(redis, registry, settings, items: list) -> list:
     for i, (well_id, *_rest) in enumerate(items):
         groups.setdefault(well_id, []).append(i)
     for well_id, members in groups.items():
-        stroke = None
+        well = None
         if well_id is not None:
             stored = store.get_well(redis, well_id)
             if stored is None:
                 for i in members:
                     results[i] = NotFound("well", well_id)
                 continue
-            stroke = stored.well.stroke_length
+            well = stored.well
         started = min(items[i][2] for i in members)
-        outcome = _diagnose_group(redis, registry, settings, well_id, stroke, [items[i][1] for i in members],
+        outcome = _diagnose_group(redis, registry, settings, well_id, well, [items[i][1] for i in members],
                                   started, items[members[0]][3])
         for i, r in zip(members, outcome):
             results[i] = r
@@ -246,7 +247,7 @@ def diagnose_batch(redis, registry, settings, cards) -> dict:
             for i in members:
                 results[i] = NotFound("well", well_id)
             continue
-        outcome = _diagnose_group(redis, registry, settings, well_id, stored.well.stroke_length,
+        outcome = _diagnose_group(redis, registry, settings, well_id, stored.well,
                                   [cards[i] for i in members], started, received)
         for i, r in zip(members, outcome):
             results[i] = r
@@ -262,6 +263,36 @@ def diagnose_batch(redis, registry, settings, cards) -> dict:
             "latency_ms": round(1e3 * (time.perf_counter() - started), 3)}
 
 
+def start_production(redis, settings, well_id: str, card_id: str, metrics) -> str:
+    """Enqueue the production-rate inversion of a stored card; the card remembers the job."""
+    stored = store.get_well(redis, well_id)
+    if stored is None:
+        raise NotFound("well", well_id)
+    record = card_store.get(redis, well_id, card_id)
+    if record is None:
+        raise NotFound("card", f"{well_id}/{card_id}")
+    job = enqueue(redis, settings, "invert", "worker.jobs.invert_production", stored.as_dict()["well"],
+                  record["card"], record["condition"], kind="production", timeout=settings.invert_timeout_s,
+                  meta={"well_id": well_id, "card_id": card_id})
+    metrics.jobs_enqueued.labels(queue="invert").inc()
+    card_store.update(redis, well_id, card_id, {"production_job_id": job.id})
+    return job.id
+
+
+def _production(redis, record: dict) -> dict | None:
+    """The card's production result (or its job's state) for the card views."""
+    job_id = record.get("production_job_id")
+    if not job_id:
+        return None
+    from .jobs import describe_job, fetch_job  # noqa: PLC0415
+
+    try:
+        job = describe_job(fetch_job(redis, job_id))
+    except NotFound:
+        return {"job_id": job_id, "status": "expired"}
+    return {"job_id": job_id, "status": job["status"], "result": job["result"], "error": job["error"]}
+
+
 def card_history(redis, well_id: str, offset: int, limit: int) -> dict:
     if store.get_well(redis, well_id) is None:
         raise NotFound("well", well_id)
@@ -274,7 +305,12 @@ def card_detail(redis, well_id: str, card_id: str) -> dict:
     record = card_store.get(redis, well_id, card_id)
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
-    return {k: v for k, v in record.items() if k != "measured_at_epoch"}
+    detail = {k: v for k, v in record.items() if k != "measured_at_epoch"}
+    stored = store.get_well(redis, well_id)
+    detail["analysis"] = card_analysis(np.asarray(record["card"]["position_m"]), np.asarray(record["card"]["load_n"]),
+                                       stored.well)
+    detail["production"] = _production(redis, record)
+    return detail
 
 
 def card_plot(redis, well_id: str, card_id: str) -> bytes:
@@ -287,9 +323,10 @@ def card_plot(redis, well_id: str, card_id: str) -> bytes:
     title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
     position = np.asarray(record["card"]["position_m"])
     overlay = None
-    production = record.get("production") or {}
+    production = (record.get("production") or {}).get("result") or {}
     if production.get("best_fit_card"):
         fit = production["best_fit_card"]
-        overlay = (np.asarray(fit["position_m"]), np.asarray(fit["load_n"]), "best-fit simulation")
+        overlay = (np.asarray(fit["position_m"]), np.asarray(fit["load_n"]),
+                   f"best-fit simulation, Q {production['liquid_rate_m3_per_day']:.2f} m3/d")
     return plots.card_png(position - position.min(), np.asarray(record["card"]["load_n"]),
                           well.buoyant_rod_weight + well.fluid_load, well.buoyant_rod_weight, title, overlay)

@@ -26,6 +26,7 @@ class Settings(BaseSettings):
     card_history_limit: int = Field(5000, ge=10, description="cards kept per well in the history (oldest dropped)")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch")
     train_timeout_s: int = Field(900, ge=30, description="RQ timeout of a training job [s]")
+    invert_timeout_s: int = Field(300, ge=10, description="RQ timeout of a production inversion [s]")
     var_dir: Path = Field(Path("var"), description="embedded Redis data (append-only file) and logs")
     api_keys: str = Field(
         "", description="comma-separated key:role pairs (roles scada, operator, admin); empty: open"

@@ -97,3 +97,16 @@ def train_model(well: dict, well_id: str, options: dict) -> dict:
         per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress,
     )
+
+
+@reports_errors
+def invert_production(well: dict, card: dict, condition: str) -> dict:
+    """Production-rate inversion of one stored card (``POST .../cards/{id}/production``): the
+    diagnosed condition's fault parameter fitted to the card, and the liquid rate."""
+    from rodpump.inversion import invert  # noqa: PLC0415
+
+    report_progress("searching", 0.0)
+    result = invert(well_from_dict(well), np.asarray(card["position_m"]), np.asarray(card["load_n"]), condition,
+                    None if card.get("time_s") is None else np.asarray(card["time_s"]),
+                    progress=report_progress)
+    return result.as_dict()

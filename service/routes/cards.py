@@ -10,9 +10,9 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from ..deps import ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
-from ..schemas import CardBatch, CardIn, Diagnosis
-from ..services import card_detail, card_history, card_plot, diagnose_batch
+from ..deps import OperatorAccess, ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
+from ..schemas import CardBatch, CardIn, Diagnosis, JobAccepted
+from ..services import card_detail, card_history, card_plot, diagnose_batch, start_production
 
 router = APIRouter(tags=["cards"])
 
@@ -35,13 +35,28 @@ CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 # Single cards go through the app's micro-batcher (service/batching.py): concurrent posts are
 # diagnosed together, which is what makes the intake fast.
 @router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
-async def post_card(well_id: WellId, request: Request, _: ScadaAccess) -> Response:
+async def post_card(well_id: WellId, request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess,
+                    quantify: Annotated[bool, Query(description="also start the production inversion")] = False
+                    ) -> Response:
     """Diagnose one measured card with the well's model (the fleet model until it has one) and
-    store it in the well's history. Re-posting a ``card_id`` returns the stored result."""
+    store it in the well's history. Re-posting a ``card_id`` returns the stored result.
+    ``?quantify=true`` also enqueues the production-rate inversion and returns its job id."""
     started = time.perf_counter()
     card = parse_body(CardIn, await request.body())
     result = await request.app.state.batcher.submit((well_id, card, started, datetime.now(timezone.utc)))
+    if quantify:
+        result["production_job_id"] = start_production(redis, settings, well_id, result["card_id"],
+                                                       request.app.state.metrics)
     return Response(orjson.dumps(result), media_type="application/json")
+
+
+@router.post("/v1/wells/{well_id}/cards/{card_id}/production", status_code=202, response_model=JobAccepted)
+def post_production(well_id: WellId, card_id: CardId, request: Request, redis: RedisDep, settings: SettingsDep,
+                    _: OperatorAccess) -> dict:
+    """The production-rate inversion of a stored card, as a job: the diagnosed condition's fault
+    parameter fitted to the card (seed Eqs. 43-44), the liquid rate (Eq. 29) and the best fit."""
+    job_id = start_production(redis, settings, well_id, card_id, request.app.state.metrics)
+    return {"job_id": job_id, "status_url": str(request.url_for("get_job", job_id=job_id).path)}
 
 
 @router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))

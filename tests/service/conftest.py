@@ -3,6 +3,7 @@ real ``rodpump worker`` processes and the real app under uvicorn, spoken to over
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -11,8 +12,13 @@ import time
 from pathlib import Path
 
 import httpx
+import numpy as np
 import pytest
 from redis import Redis
+
+from rodpump.dataset import measure
+from rodpump.solver import simulate_conditions
+from rodpump.wells import well_from_dict
 
 from cli.serve import find_redis_server, free_port, kill_tree
 
@@ -169,3 +175,42 @@ def poll_job(http: httpx.Client, job_id: str, timeout: float = 120, until=("fini
         return body if body["status"] in until else None
 
     return wait_for(done, timeout, 0.2, what=f"job {job_id}")
+
+
+WELL_ID = "diag-1"
+
+
+def measured_cards(well, conditions, severity=0.6, seed=3):
+    result = simulate_conditions(well, conditions, severity, seed=seed, points=400)
+    positions, loads = measure(result.position, result.load, well.fluid_load,
+                               well.buoyant_rod_weight + well.fluid_load, np.random.default_rng(seed))
+    return [{"position": p.round(4).tolist(), "load": f.round(1).tolist()} for p, f in zip(positions, loads)]
+
+
+@pytest.fixture(scope="session")
+def trained(api, worker):
+    """The seed's well 1# registered and trained once (small training set to keep the suite quick)."""
+
+    http = httpx.Client(base_url=api.url, timeout=30)
+    assert http.put(f"/v1/wells/{WELL_ID}", json=json.loads(WELL_01)).status_code in (200, 201)
+    well = well_from_dict(http.get(f"/v1/wells/{WELL_ID}").json()["well"])
+    before = http.post(f"/v1/wells/{WELL_ID}/cards", json=measured_cards(well, ["normal"])[0])
+    assert before.status_code == 200 and before.json()["model"] == "fleet"
+    first = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
+    second = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
+    assert first.status_code == second.status_code == 202
+    assert first.json()["job_id"] == second.json()["job_id"]  # no duplicate work
+    stages = []
+
+    def progressed():
+        job = http.get(first.json()["job_id"].join(["/v1/jobs/", ""])).json()
+        if not stages or stages[-1] != job["progress"]["stage"]:
+            stages.append(job["progress"]["stage"])
+        return job if job["status"] in ("finished", "failed") else None
+
+    job = wait_for(progressed, 300, 0.05, "training")
+    assert job["status"] == "finished", job
+    assert job["kind"] == "training" and job["result"]["activated"]
+    return well, job, stages
+
+

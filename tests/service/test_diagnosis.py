@@ -8,50 +8,11 @@ import numpy as np
 import pytest
 
 from rodpump.conditions import CONDITION_IDS
-from rodpump.dataset import measure
-from rodpump.solver import simulate_conditions
-from rodpump.wells import well_from_dict
 
-from .conftest import WELL_01, wait_for
+from .conftest import WELL_01, WELL_ID, measured_cards
 
-WELL_ID = "diag-1"
 CLEAR = ["normal", "standing_valve_failure", "traveling_valve_failure", "rod_parting", "gas_lock",
          "insufficient_liquid", "pump_sticking"]
-
-
-def measured_cards(well, conditions, severity=0.6, seed=3):
-    result = simulate_conditions(well, conditions, severity, seed=seed, points=400)
-    positions, loads = measure(result.position, result.load, well.fluid_load,
-                               well.buoyant_rod_weight + well.fluid_load, np.random.default_rng(seed))
-    return [{"position": p.round(4).tolist(), "load": f.round(1).tolist()} for p, f in zip(positions, loads)]
-
-
-@pytest.fixture(scope="module")
-def trained(api, worker):
-    """The seed's well 1# registered and trained once (small training set to keep the suite quick)."""
-    import httpx
-
-    http = httpx.Client(base_url=api.url, timeout=30)
-    assert http.put(f"/v1/wells/{WELL_ID}", json=json.loads(WELL_01)).status_code in (200, 201)
-    well = well_from_dict(http.get(f"/v1/wells/{WELL_ID}").json()["well"])
-    before = http.post(f"/v1/wells/{WELL_ID}/cards", json=measured_cards(well, ["normal"])[0])
-    assert before.status_code == 200 and before.json()["model"] == "fleet"
-    first = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
-    second = http.post(f"/v1/wells/{WELL_ID}/models", json={"per_condition": 24, "seed": 1})
-    assert first.status_code == second.status_code == 202
-    assert first.json()["job_id"] == second.json()["job_id"]  # no duplicate work
-    stages = []
-
-    def progressed():
-        job = http.get(first.json()["job_id"].join(["/v1/jobs/", ""])).json()
-        if not stages or stages[-1] != job["progress"]["stage"]:
-            stages.append(job["progress"]["stage"])
-        return job if job["status"] in ("finished", "failed") else None
-
-    job = wait_for(progressed, 300, 0.05, "training")
-    assert job["status"] == "finished", job
-    assert job["kind"] == "training" and job["result"]["activated"]
-    return well, job, stages
 
 
 def test_training_job_stores_and_activates_a_model(http, trained, model_dir):

@@ -1,0 +1,54 @@
+"""Production-rate inversion through the real queue, and the card analysis in every answer."""
+
+import pytest
+
+from .conftest import WELL_ID, measured_cards, poll_job
+
+
+def test_every_diagnosis_carries_the_card_analysis(http, trained):
+    well, _, _ = trained
+    body = http.post(f"/v1/wells/{WELL_ID}/cards", json=measured_cards(well, ["insufficient_liquid"], 0.5)[0]).json()
+    a = body["analysis"]
+    assert a["static_load_min_n"] == pytest.approx(well.buoyant_rod_weight, rel=1e-3)
+    assert a["static_load_max_n"] == pytest.approx(well.buoyant_rod_weight + well.fluid_load, rel=1e-3)
+    assert a["polished_rod_load_max_n"] > a["polished_rod_load_min_n"]
+    assert 0.3 < a["pump_fillage"] < 0.85
+    assert a["effective_plunger_stroke_m"] < a["gross_plunger_stroke_m"] < well.stroke_length
+    assert a["liquid_rate_estimate_m3_per_day"] < a["theoretical_displacement_m3_per_day"]
+
+
+def test_quantify_runs_the_inversion_and_the_card_shows_it(http, trained):
+    well, _, _ = trained
+    card = {**measured_cards(well, ["normal"], 0.5, seed=11)[0], "card_id": "prod-normal"}
+    answer = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"}, json=card).json()
+    assert answer["condition"] == "normal" and answer["production_job_id"]
+    job = poll_job(http, answer["production_job_id"], 120)
+    assert job["status"] == "finished", job
+    result = job["result"]
+    full_pump = 1440 * well.strokes_per_minute * well.pump.plunger_area * answer["analysis"]["gross_plunger_stroke_m"]
+    assert result["liquid_rate_m3_per_day"] == pytest.approx(full_pump, rel=0.05)
+    assert result["liquid_rate_bbl_per_day"] == pytest.approx(result["liquid_rate_m3_per_day"] / 0.158987, rel=1e-4)
+    assert result["fit_error"] < 0.02
+    assert len(result["best_fit_card"]["load_n"]) == 200
+    detail = http.get(f"/v1/wells/{WELL_ID}/cards/prod-normal").json()
+    assert detail["production"]["status"] == "finished"
+    assert detail["production"]["result"]["liquid_rate_m3_per_day"] == result["liquid_rate_m3_per_day"]
+    assert len(detail["analysis"]["downhole_card"]["load_n"]) == len(card["load"])
+    plot = http.get(f"/v1/wells/{WELL_ID}/cards/prod-normal/plot.png")
+    assert plot.status_code == 200 and plot.content[:4] == b"\x89PNG"
+
+
+def test_no_production_conditions_return_zero_without_a_search(http, trained):
+    well, _, _ = trained
+    card = {**measured_cards(well, ["rod_parting"], 0.5)[0], "card_id": "prod-parted"}
+    assert http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()["condition"] == "rod_parting"
+    accepted = http.post(f"/v1/wells/{WELL_ID}/cards/prod-parted/production")
+    assert accepted.status_code == 202
+    job = poll_job(http, accepted.json()["job_id"], 60)
+    assert job["result"]["liquid_rate_m3_per_day"] == 0.0
+    assert job["result"]["simulations"] == 0 and "rod parting" in job["result"]["reason"]
+
+
+def test_production_of_unknown_cards(http, trained):
+    assert http.post(f"/v1/wells/{WELL_ID}/cards/nope/production").status_code == 404
+    assert http.post("/v1/wells/no-well/cards/nope/production").status_code == 404
