@@ -33,6 +33,10 @@ test: $(VENV)/.installed $(COMPOSE_SCHEMA)
 
 bench: $(VENV)/.installed
 	$(PY) bench/solver.py
+	$(PY) bench/accuracy.py
+	$(PY) bench/train.py
+	$(PY) bench/diagnose.py
+	$(PY) bench/inversion.py
 
 lint: $(VENV)/.installed
 	$(PY) -m pip install --quiet ruff
