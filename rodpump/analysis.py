@@ -40,17 +40,18 @@ def damping_per_taper(well: Well, viscosity: float | None = None) -> np.ndarray:
 @dataclass(frozen=True)
 class DownholeCard:
     """``position`` [m] plunger height above its lowest point, ``load`` [N] pump load (tension at
-    the bottom of the string), both at the surface card's sample times; ``gross_stroke`` [m]."""
+    the bottom of the string), both at the surface card's sample times; ``gross_stroke`` [m].
+    Arrays (n,) for one card, (B, n) for a batch."""
 
     position: np.ndarray
     load: np.ndarray
-    gross_stroke: float
+    gross_stroke: np.ndarray | float
 
 
 def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: float | None = None,
                   harmonics: int = HARMONICS, viscosity: float | None = None) -> DownholeCard:
-    """The pump card under a surface card ``position`` [m], ``load`` [N] sampled at equal time
-    steps over one stroke of ``period`` [s] (default: the well's).
+    """The pump card under surface cards ``position`` [m], ``load`` [N] of shape (n,) or (B, n),
+    sampled at equal time steps over one stroke of ``period`` [s] (default: the well's).
 
     For harmonic k (omega = 2 pi k / T) the damped wave equation rho A u_tt = EA u_xx - c rho A u_t
     gives U'' = lambda^2 U, lambda^2 = (-omega^2 + i omega c) / a^2, and over a taper of length L
@@ -59,73 +60,94 @@ def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: fl
     """
     position = np.asarray(position, dtype=float)
     load = np.asarray(load, dtype=float)
-    n = position.size
+    single = position.ndim == 1
+    position, load = np.atleast_2d(position), np.atleast_2d(load)
+    n = position.shape[1]
     period = well.period if period is None else period
-    U = np.fft.rfft(-position) / n  # downward displacement of the polished rod
-    F = np.fft.rfft(load) / n
-    keep = min(harmonics, U.size - 1)
-    U[keep + 1:] = 0
-    F[keep + 1:] = 0
-    omega = 2 * np.pi * np.arange(U.size) / period
+    U = np.fft.rfft(-position, axis=1) / n  # downward displacement of the polished rod
+    F = np.fft.rfft(load, axis=1) / n
+    keep = min(harmonics, U.shape[1] - 1)
+    U[:, keep + 1:] = 0
+    F[:, keep + 1:] = 0
+    omega = 2 * np.pi * np.arange(U.shape[1]) / period
     c = damping_per_taper(well, viscosity)
     for taper, damping in zip(well.rods, c):
         EA = taper.youngs_modulus * taper.area
         lam = np.sqrt((-(omega[1:] ** 2) + 1j * omega[1:] * damping) / taper.wave_speed**2)
         ch, sh = np.cosh(lam * taper.length), np.sinh(lam * taper.length)
-        U_next = U[1:] * ch + F[1:] * sh / (EA * lam)
-        F_next = EA * lam * U[1:] * sh + F[1:] * ch
-        U[1:], F[1:] = U_next, F_next
+        U_next = U[:, 1:] * ch + F[:, 1:] * sh / (EA * lam)
+        F_next = EA * lam * U[:, 1:] * sh + F[:, 1:] * ch
+        U[:, 1:], F[:, 1:] = U_next, F_next
         buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
-        U[0] += (F[0] - buoyant / 2) * taper.length / EA  # static stretch of the taper
-        F[0] -= buoyant
-    u_pump = np.fft.irfft(U * n, n=n)
-    pump_load = np.fft.irfft(F * n, n=n)
-    plunger = -(u_pump - u_pump.max())  # height above the lowest point
-    return DownholeCard(plunger, pump_load, float(np.ptp(plunger)))
+        U[:, 0] += (F[:, 0] - buoyant / 2) * taper.length / EA  # static stretch of the taper
+        F[:, 0] -= buoyant
+    u_pump = np.fft.irfft(U * n, n=n, axis=1)
+    pump_load = np.fft.irfft(F * n, n=n, axis=1)
+    plunger = -(u_pump - u_pump.max(axis=1, keepdims=True))  # height above the lowest point
+    stroke = np.ptp(plunger, axis=1)
+    if single:
+        return DownholeCard(plunger[0], pump_load[0], float(stroke[0]))
+    return DownholeCard(plunger, pump_load, stroke)
 
 
-def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> float:
-    """Pump fillage [-] from a downhole card: the share of the downstroke the plunger travels
-    before the load falls through the middle between its upper and lower load lines (the
-    travelling valve opening on liquid); 1 for a full pump."""
-    top = int(np.argmax(pump_position))
-    down_x = np.concatenate([pump_position[top:], pump_position[:1]])
-    down_f = np.concatenate([pump_load[top:], pump_load[:1]])
-    upper, lower = np.percentile(pump_load, 90), np.percentile(pump_load, 10)
+def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> np.ndarray | float:
+    """Pump fillage [-] from downhole cards (n,) or (B, n): the share of the downstroke the
+    plunger travels before the load falls through the middle between its upper and lower load
+    lines (the travelling valve opening on liquid); 1 for a full pump."""
+    x = np.atleast_2d(np.asarray(pump_position, dtype=float))
+    f = np.atleast_2d(np.asarray(pump_load, dtype=float))
+    rows, n = x.shape
+    upper, lower = np.percentile(f, [90, 10], axis=1)
     middle = 0.5 * (upper + lower)
-    below = np.flatnonzero(down_f < middle)
-    if below.size == 0:
-        return 0.0
-    stroke = max(np.ptp(pump_position), 1e-9)
-    return float(np.clip((down_x[below[0]] - pump_position.min()) / stroke, 0.0, 1.0))
+    top = np.argmax(x, axis=1)
+    index = np.arange(n)[None, :]
+    after_top = index >= top[:, None]
+    falls = after_top & (f < middle[:, None])
+    first = np.where(falls.any(axis=1), np.argmax(falls, axis=1), 0)  # 0: falls only after wrapping
+    at = x[np.arange(rows), first]
+    stroke = np.maximum(np.ptp(x, axis=1), 1e-9)
+    fill = np.clip((at - x.min(axis=1)) / stroke, 0.0, 1.0)
+    return float(fill[0]) if np.ndim(pump_position) == 1 else fill
 
 
-def effective_stroke(pump_position: np.ndarray, pump_load: np.ndarray) -> float:
+def effective_stroke(pump_position: np.ndarray, pump_load: np.ndarray):
     """Effective plunger stroke [m] = fillage x gross stroke (the travel that displaces liquid)."""
-    return pump_fillage(pump_position, pump_load) * float(np.ptp(pump_position))
+    return pump_fillage(pump_position, pump_load) * np.ptp(pump_position, axis=-1)
 
 
-def pump_displacement(well: Well, plunger_stroke: float) -> float:
+def pump_displacement(well: Well, plunger_stroke):
     """Liquid rate [m3/d] of a full, tight pump: Q = 1440 N A_p S_p (physics.md section 3)."""
     return 1440.0 * well.strokes_per_minute * well.pump.plunger_area * plunger_stroke
 
 
-def card_analysis(position: np.ndarray, load: np.ndarray, well: Well) -> dict:
-    """The card quantities a diagnosis answer carries (SI, unit-suffixed keys)."""
+def card_analyses(positions: np.ndarray, loads: np.ndarray, well: Well, with_downhole_card: bool = False) -> list[dict]:
+    """The card quantities a diagnosis answer carries (SI, unit-suffixed keys), for cards
+    (B, n) at equal time steps over one stroke; the downhole card itself on request."""
     f_smax, f_smin = static_load_lines(well)
-    pump = downhole_card(position, load, well)
+    pump = downhole_card(np.atleast_2d(positions), np.atleast_2d(loads), well)
     fill = pump_fillage(pump.position, pump.load)
     theoretical = pump_displacement(well, well.stroke_length)
-    return {
-        "static_load_max_n": f_smax,
-        "static_load_min_n": f_smin,
-        "polished_rod_load_max_n": float(np.max(load)),
-        "polished_rod_load_min_n": float(np.min(load)),
-        "gross_plunger_stroke_m": pump.gross_stroke,
-        "effective_plunger_stroke_m": fill * pump.gross_stroke,
-        "pump_fillage": fill,
-        "theoretical_displacement_m3_per_day": theoretical,
-        "liquid_rate_estimate_m3_per_day": pump_displacement(well, fill * pump.gross_stroke),
-        "downhole_card": {"position_m": np.round(pump.position, 4).tolist(),
-                          "load_n": np.round(pump.load, 1).tolist()},
-    }
+    loads = np.atleast_2d(loads)
+    out = []
+    for i in range(loads.shape[0]):
+        values = {
+            "static_load_max_n": f_smax,
+            "static_load_min_n": f_smin,
+            "polished_rod_load_max_n": float(loads[i].max()),
+            "polished_rod_load_min_n": float(loads[i].min()),
+            "gross_plunger_stroke_m": float(pump.gross_stroke[i]),
+            "effective_plunger_stroke_m": float(fill[i] * pump.gross_stroke[i]),
+            "pump_fillage": float(fill[i]),
+            "theoretical_displacement_m3_per_day": theoretical,
+            "liquid_rate_estimate_m3_per_day": float(pump_displacement(well, fill[i] * pump.gross_stroke[i])),
+        }
+        if with_downhole_card:
+            values["downhole_card"] = {"position_m": np.round(pump.position[i], 4).tolist(),
+                                       "load_n": np.round(pump.load[i], 1).tolist()}
+        out.append(values)
+    return out
+
+
+def card_analysis(position: np.ndarray, load: np.ndarray, well: Well) -> dict:
+    """:func:`card_analyses` of one card, with its downhole card."""
+    return card_analyses(position, load, well, with_downhole_card=True)[0]

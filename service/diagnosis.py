@@ -9,7 +9,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 
-from rodpump.analysis import card_analysis
+from rodpump.analysis import card_analyses
 from rodpump.cards import CardError, card_quality, prepare_card, validate_card
 from rodpump.conditions import CONDITION_IDS, condition
 from rodpump.features import FEATURE_VERSION, card_features
@@ -76,18 +76,17 @@ def classify(model: LoadedModel, cards: list[PreparedCard]) -> list[tuple[str, d
     ]
 
 
-def analysis(card: PreparedCard, well) -> dict | None:
-    """The card quantities of every diagnosis answer (the downhole card itself is in the card's
-    detail view, not in each answer)."""
+def analyses(cards: list[PreparedCard], well) -> list[dict | None]:
+    """The card quantities of every diagnosis answer, for a group of one well's cards at once
+    (the downhole card itself is in the card's detail view, not in each answer)."""
     if well is None:
-        return None
-    values = card_analysis(*card.prepared, well)
-    values.pop("downhole_card")
-    return {k: round(v, 4) for k, v in values.items()}
+        return [None] * len(cards)
+    values = card_analyses(np.stack([c.prepared[0] for c in cards]), np.stack([c.prepared[1] for c in cards]), well)
+    return [{k: round(v, 4) for k, v in v_.items()} for v_ in values]
 
 
 def record(card: PreparedCard, well_id: str | None, model: LoadedModel, result, started: float,
-           received: datetime, well=None) -> dict:
+           received: datetime, analysis: dict | None = None) -> dict:
     condition_id, probabilities = result
     return {
         "card_id": card.card_id,
@@ -98,7 +97,7 @@ def record(card: PreparedCard, well_id: str | None, model: LoadedModel, result, 
         "model": model.label,
         "feature_set": model.meta["feature_set"],
         "quality": card.quality,
-        "analysis": analysis(card, well),
+        "analysis": analysis,
         "measured_at": card.measured_at.isoformat().replace("+00:00", "Z"),
         "measured_at_epoch": card.measured_at.timestamp(),
         "received_at": received.isoformat().replace("+00:00", "Z"),

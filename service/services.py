@@ -193,7 +193,9 @@ def _diagnose_group(redis, registry, settings, well_id, well, cards, started, re
     if todo:
         model = registry.fleet() if well_id is None else registry.for_well(well_id)
         classified = diagnosis.classify(model, [p for _, p in todo])
-        records = [diagnosis.record(p, well_id, model, r, started, received, well) for (_, p), r in zip(todo, classified)]
+        quantities = diagnosis.analyses([p for _, p in todo], well)
+        records = [diagnosis.record(p, well_id, model, r, started, received, a)
+                   for (_, p), r, a in zip(todo, classified, quantities)]
         created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
         for (i, prepared), rec, new in zip(todo, records, created):
             if new:

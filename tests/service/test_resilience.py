@@ -10,7 +10,7 @@ import time
 import httpx
 import pytest
 
-from cli.serve import free_port, process_tree
+from cli.serve import free_port, kill_tree, process_tree
 
 from .conftest import ROOT, WELL_01, ApiProcess, RedisProcess, WorkerProcess, poll_job, wait_for
 
@@ -135,8 +135,12 @@ def test_serve_starts_and_stops_cleanly(tmp_path, stop_signal):
         assert alive == [], f"left behind: {alive}"
         assert (tmp_path / "var" / "redis" / "appendonlydir").is_dir()
     finally:
-        if serve.poll() is None:
-            serve.kill()
+        if serve.poll() is None:  # a failed assertion must not leave the stack running
+            serve.terminate()
+            try:
+                serve.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                kill_tree(serve.pid)
 
 
 def _alive(pid: int) -> bool:
