@@ -40,7 +40,7 @@ bench: $(VENV)/.installed
 
 lint: $(VENV)/.installed
 	$(PY) -m pip install --quiet ruff
-	$(VENV)/bin/ruff check rodpump cli tests bench
+	$(VENV)/bin/ruff check rodpump cli service worker modelstore tests bench
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -12,7 +12,6 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from rodpump import plots
 from rodpump.conditions import CONDITION_IDS, condition

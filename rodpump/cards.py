@@ -143,7 +143,7 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     return np.where(high > 1, relative - high + 1, relative)
 
 
-def card_quality(position, load, stroke_length=None, prepared_points=None) -> list[str]:
+def card_quality(position, load, stroke_length=None) -> list[str]:
     """Flags for a usable but suspicious card: ``few_points`` (< 100: a computed downhole card
     distorts), ``not_closed`` (end far from start), ``stroke_mismatch`` (more than 15 % off the
     well's stroke [m]), ``load_offset_suspected`` (minimum load below zero)."""

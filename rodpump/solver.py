@@ -242,7 +242,6 @@ def simulate(
         D1 = (1 - gamma) / (1 + gamma)
         D2 = np.where(node_mass > 0, dt[None, :] ** 2 / (node_mass * (1 + gamma)), 0.0)
     G = D2 * node_weight
-    buoyant_weight = seg_weight.sum(axis=0)
     full_weight = np.sum((rho - rho_f[None, :]) * area * GRAVITY * dx, axis=0)
 
     # ---- surface motion, one stroke (u0 = -position, downward coordinate) -------------------
@@ -333,7 +332,6 @@ def simulate(
 
     uN0 = u[M].copy()
     bA = beta * A_p
-    sv_shift = bA * (p_d - p_s)  # plunger displacement from the full fluid load in one step [m]
     beta_safe = np.where(beta > 0, beta, np.inf)  # a parted string's frozen bottom takes no force
 
     # ---- records of the current stroke (state after each step) ---------------------------

@@ -20,6 +20,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
 from rodpump.conditions import CONDITION_IDS
+from rodpump.features import IMPROVED
 
 CLASSIFIERS = ("bpnn", "elm", "svm")
 HIDDEN_UNITS = 30  # seed section 3.1.3: one hidden layer of 30
@@ -303,7 +304,7 @@ def train_and_store(
     store,
     model_name: str,
     *,
-    feature_sets=("ifd", "icm", "ifcc"),
+    feature_sets=IMPROVED,
     classifiers=CLASSIFIERS,
     per_condition: int = 64,
     validation_per_condition: int = 24,

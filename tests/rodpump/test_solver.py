@@ -7,7 +7,7 @@ import pytest
 
 from rodpump.cards import card_area
 from rodpump.conditions import FaultParameters, fault_parameters
-from rodpump.solver import Perturbation, simulate, simulate_conditions
+from rodpump.solver import Perturbation, simulate
 from rodpump.wells import PumpingUnit
 from tests.conftest import load_example
 
