@@ -23,7 +23,7 @@ import numpy as np
 
 from .cards import direct_normalise, relative_normalise
 
-FEATURE_VERSION = "1"
+FEATURE_VERSION = "2"  # 2: roughness above 45 harmonics as well
 FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
 IMPROVED = ("ifd", "icm", "ifcc")
 HARMONICS = 12  # Fourier descriptors: harmonics +-2 .. +-12 and -1, over |Z_1|
@@ -150,13 +150,21 @@ def load_line_shares(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([np.sum(seg * (mid > 0.5), axis=1) / total, np.sum(seg * (mid > 0.25), axis=1) / total], axis=1)
 
 
-def roughness(y: np.ndarray, harmonics: int = 20) -> np.ndarray:
-    """RMS and largest deviation of the (time-ordered) load from its first ``harmonics`` Fourier
-    harmonics: burrs from sand impulses and bumps stand out of the smooth stress-wave ripple."""
+ROUGHNESS_HARMONICS = (20, 45)
+
+
+def roughness(y: np.ndarray, cutoffs: tuple[int, ...] = ROUGHNESS_HARMONICS) -> np.ndarray:
+    """RMS and largest deviation of the (time-ordered) load from its first harmonics, for each
+    cutoff: burrs from sand impulses and bumps stand out of the smooth stress-wave ripple; the
+    higher cutoff lies above the damped rod modes of a fast-running string."""
     spectrum = np.fft.rfft(y, axis=1)
-    spectrum[:, harmonics + 1 :] = 0
-    residual = y - np.fft.irfft(spectrum, n=y.shape[1], axis=1)
-    return np.stack([np.sqrt(np.mean(residual**2, axis=1)), np.max(np.abs(residual), axis=1)], axis=1)
+    out = []
+    for harmonics in cutoffs:
+        kept = spectrum.copy()
+        kept[:, harmonics + 1 :] = 0
+        residual = y - np.fft.irfft(kept, n=y.shape[1], axis=1)
+        out += [np.sqrt(np.mean(residual**2, axis=1)), np.max(np.abs(residual), axis=1)]
+    return np.stack(out, axis=1)
 
 
 def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
