@@ -152,11 +152,13 @@ def card_quality(position, load, stroke_length=None) -> list[str]:
     flags = []
     if position.size < 100:
         flags.append("few_points")
-    step = np.median(np.hypot(np.diff(position) / np.ptp(position), np.diff(load) / np.ptp(load)))
-    gap = np.hypot((position[-1] - position[0]) / np.ptp(position), (load[-1] - load[0]) / np.ptp(load))
+    span_x, span_f = np.ptp(position), np.ptp(load)
+    # a closed card's last point is about one step from its first (mean step of the unit square)
+    step = np.mean(np.hypot(np.diff(position) / span_x, np.diff(load) / span_f))
+    gap = np.hypot((position[-1] - position[0]) / span_x, (load[-1] - load[0]) / span_f)
     if gap > max(5 * step, 0.05):
         flags.append("not_closed")
-    if stroke_length and abs(np.ptp(position) / stroke_length - 1) > 0.15:
+    if stroke_length and abs(span_x / stroke_length - 1) > 0.15:
         flags.append("stroke_mismatch")
     if load.min() < 0:
         flags.append("load_offset_suspected")
