@@ -68,7 +68,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if not 20 <= args.points <= 5000:
         raise UsageError("--points: must lie in [20, 5000]")
     if args.gallery:
-        result = simulate_conditions(well, CONDITION_IDS, args.severity, seed=args.seed, points=args.points)
+        from .progress import ProgressBar
+
+        bar = ProgressBar("gallery")
+        result = simulate_conditions(well, CONDITION_IDS, args.severity, seed=args.seed, points=args.points,
+                                     on_stroke=lambda done, most: bar("simulating", done / most))
+        bar("done", 1.0)
         names = [condition(c).name for c in CONDITION_IDS]
         _write(args.gallery, plots.gallery_png(
             names, result.position, result.load, result.static_load_max, result.static_load_min,
