@@ -12,28 +12,29 @@ from typing import Any
 import numpy as np
 from redis import Redis
 
-from rodpump.analysis import card_analysis
+from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
 from rodpump.wells import well_from_dict
 
 from . import card_store, diagnosis, store
 from .errors import ApiError, NotFound
-from .jobs import enqueue
+from .jobs import describe_job, enqueue, fetch_job
 from .schemas import SimulationRequest
 from .settings import Settings
 
 
 def well_summary(well) -> dict[str, float]:
     """Derived quantities a reader wants next to the well: loads [N], lengths [m], pressures [Pa]."""
+    static_max, static_min = static_load_lines(well)
     return {
         "rod_length_m": well.rod_length,
         "fluid_load_n": well.fluid_load,
         "buoyant_rod_weight_n": well.buoyant_rod_weight,
-        "static_load_max_n": well.buoyant_rod_weight + well.fluid_load,
-        "static_load_min_n": well.buoyant_rod_weight,
+        "static_load_max_n": static_max,
+        "static_load_min_n": static_min,
         "discharge_pressure_pa": well.discharge_pressure,
         "pump_intake_pressure_pa": well.pump_intake_pressure,
         "submergence_m": well.submergence,
-        "full_pump_displacement_m3_per_day": 1440 * well.strokes_per_minute * well.pump.plunger_area * well.stroke_length,
+        "full_pump_displacement_m3_per_day": pump_displacement(well, well.stroke_length),
     }
 
 
@@ -239,20 +240,7 @@ def diagnose_batch(redis, registry, settings, cards) -> dict:
     received = datetime.now(timezone.utc)
     if len(cards) > settings.max_batch_cards:
         raise ApiError(422, "too_many_cards", f"cards: {len(cards)} cards; at most {settings.max_batch_cards}", "cards")
-    groups: dict[str, list[int]] = {}
-    for i, card in enumerate(cards):
-        groups.setdefault(card.well_id, []).append(i)
-    results: list = [None] * len(cards)
-    for well_id, members in groups.items():
-        stored = store.get_well(redis, well_id)
-        if stored is None:
-            for i in members:
-                results[i] = NotFound("well", well_id)
-            continue
-        outcome = _diagnose_group(redis, registry, settings, well_id, stored.well,
-                                  [cards[i] for i in members], started, received)
-        for i, r in zip(members, outcome):
-            results[i] = r
+    results = diagnose_submitted(redis, registry, settings, [(c.well_id, c, started, received) for c in cards])
     items = []
     for i, r in enumerate(results):
         if isinstance(r, ApiError):
@@ -286,8 +274,6 @@ def _production(redis, record: dict) -> dict | None:
     job_id = record.get("production_job_id")
     if not job_id:
         return None
-    from .jobs import describe_job, fetch_job  # noqa: PLC0415
-
     try:
         job = describe_job(fetch_job(redis, job_id))
     except NotFound:
