@@ -305,8 +305,6 @@ def card_plot(redis, well_id: str, card_id: str) -> bytes:
     from rodpump import plots  # noqa: PLC0415 - matplotlib only when a plot is asked for
 
     record = card_detail(redis, well_id, card_id)
-    stored = store.get_well(redis, well_id)
-    well = stored.well
     probability = record["probabilities"][record["condition"]]
     title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
     position = np.asarray(record["card"]["position_m"])
@@ -316,5 +314,6 @@ def card_plot(redis, well_id: str, card_id: str) -> bytes:
         fit = production["best_fit_card"]
         overlay = (np.asarray(fit["position_m"]), np.asarray(fit["load_n"]),
                    f"best-fit simulation, Q {production['liquid_rate_m3_per_day']:.2f} m3/d")
+    analysis = record["analysis"]  # card_detail read the well once already
     return plots.card_png(position - position.min(), np.asarray(record["card"]["load_n"]),
-                          well.buoyant_rod_weight + well.fluid_load, well.buoyant_rod_weight, title, overlay)
+                          analysis["static_load_max_n"], analysis["static_load_min_n"], title, overlay)
