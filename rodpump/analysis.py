@@ -90,6 +90,19 @@ def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: fl
     return DownholeCard(plunger, pump_load, stroke)
 
 
+def _percentiles(values: np.ndarray, shares) -> list[np.ndarray]:
+    """np.percentile's linear interpolation along the last axis of (B, n), one sort for all
+    (np.percentile's own per-call overhead dominates on 200-point cards)."""
+    ordered = np.sort(values, axis=-1)
+    out = []
+    for share in shares:
+        at = share * (values.shape[-1] - 1)
+        low = int(np.floor(at))
+        high = min(low + 1, values.shape[-1] - 1)
+        out.append(ordered[..., low] + (at - low) * (ordered[..., high] - ordered[..., low]))
+    return out
+
+
 def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> np.ndarray | float:
     """Pump fillage [-] from downhole cards (n,) or (B, n): the share of the downstroke the
     plunger travels before the load falls through the middle between its upper and lower load
@@ -97,7 +110,7 @@ def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> np.ndarray
     x = np.atleast_2d(np.asarray(pump_position, dtype=float))
     f = np.atleast_2d(np.asarray(pump_load, dtype=float))
     rows, n = x.shape
-    upper, lower = np.percentile(f, [90, 10], axis=1)
+    upper, lower = _percentiles(f, (0.9, 0.1))
     middle = 0.5 * (upper + lower)
     top = np.argmax(x, axis=1)
     index = np.arange(n)[None, :]

@@ -1,10 +1,16 @@
 """Card checks and measurable card quantities.
 
 A card is one stroke of polished-rod (or pump) position [m] and load [N] in time order, as
-arrays of shape (..., n). Functions vectorise over leading batch axes.
+arrays of shape (..., n); functions on such arrays vectorise over leading batch axes. Measured
+cards come with any number of points, so the checks and preparation of measured cards take a
+batch of them end to end (:class:`MeasuredCards`), one card or many.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from itertools import chain
 
 import numpy as np
 
@@ -52,69 +58,193 @@ class CardError(ValueError):
         self.message = message
 
 
+@dataclass(frozen=True)
+class MeasuredCards:
+    """A batch of measured cards of any lengths, stored end to end: ``position`` [m] and
+    ``load`` [N] of shape (N,), card ``i`` being the ``lengths[i]`` samples from ``starts[i]``;
+    ``time`` [s] per card (an array, or None for a card sampled at a fixed rate).
+
+    Controllers report anything from 100 to a few thousand points per card; holding a batch end
+    to end lets every check run as a handful of numpy calls for the whole batch, where per-card
+    calls on 200-point arrays would be all overhead.
+    """
+
+    position: np.ndarray
+    load: np.ndarray
+    lengths: np.ndarray
+    time: tuple[np.ndarray | None, ...]
+
+    @classmethod
+    def from_arrays(cls, positions, loads, times=None) -> MeasuredCards:
+        """Cards given one array each (unchecked: see :func:`measured_cards`)."""
+        positions = [np.asarray(x, dtype=float) for x in positions]
+        times = (None,) * len(positions) if times is None else tuple(
+            None if t is None else np.asarray(t, dtype=float) for t in times)
+        return cls(np.concatenate(positions), np.concatenate([np.asarray(f, dtype=float) for f in loads]),
+                   np.array([x.size for x in positions]), times)
+
+    @cached_property
+    def starts(self) -> np.ndarray:
+        return np.concatenate([[0], np.cumsum(self.lengths)[:-1]]).astype(int)
+
+    def __len__(self) -> int:
+        return len(self.lengths)
+
+    def segment_min(self, values: np.ndarray) -> np.ndarray:
+        return np.minimum.reduceat(values, self.starts)
+
+    def segment_max(self, values: np.ndarray) -> np.ndarray:
+        return np.maximum.reduceat(values, self.starts)
+
+    def segment_argmin(self, values: np.ndarray) -> np.ndarray:
+        """Index within each card of its first smallest value."""
+        starts = self.starts
+        lowest = np.repeat(self.segment_min(values), self.lengths)
+        index = np.arange(values.size)
+        return np.minimum.reduceat(np.where(values == lowest, index, values.size), starts) - starts
+
+    def card(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        start = int(self.starts[i])
+        stop = start + int(self.lengths[i])
+        return self.position[start:stop], self.load[start:stop], self.time[i]
+
+
+def _flat(values, cards: list[int], count: int) -> np.ndarray:
+    if not cards:
+        return np.empty(0)
+    return np.fromiter(chain.from_iterable(values[i] for i in cards), dtype=float, count=count)
+
+
+def measured_cards(positions, loads, times=None, position_factor=1.0, load_factor=1.0
+                   ) -> tuple[MeasuredCards, list[CardError | None]]:
+    """Check a batch of measured cards and gather the usable ones end to end.
+
+    ``positions``, ``loads`` (and ``times`` [s], per card an array or None): one sequence of
+    numbers per card, in the units whose SI factors ``position_factor`` [m per unit] and
+    ``load_factor`` [N per unit] give (scalars, or one per card). Returns the usable cards in SI
+    units, in input order, and per input card None or the :class:`CardError` of the first check
+    it fails: lengths that differ, fewer than 40 or more than 5,000 points, NaN or infinite
+    values, a constant position, sample times that do not increase, absurd loads.
+    """
+    count = len(positions)
+    times = [None] * count if times is None else list(times)
+    errors: list[CardError | None] = [None] * count
+    for i in range(count):
+        n, m = len(positions[i]), len(loads[i])
+        if getattr(positions[i], "ndim", 1) != 1 or getattr(loads[i], "ndim", 1) != 1:
+            errors[i] = CardError("position", "position and load must be flat lists of numbers")
+        elif m != n:
+            errors[i] = CardError("load", f"has {m} points but position has {n}")
+        elif not MIN_POINTS <= n <= MAX_POINTS:
+            errors[i] = CardError("position", f"has {n} points; a card needs {MIN_POINTS} to {MAX_POINTS}")
+        elif times[i] is not None and len(times[i]) != n:
+            errors[i] = CardError("time", f"has {len(times[i])} points but position has {n}")
+    sized = [i for i in range(count) if errors[i] is None]
+    lengths = np.array([len(positions[i]) for i in sized], dtype=int)
+    total = int(lengths.sum())
+    position = _flat(positions, sized, total) * np.repeat(np.broadcast_to(position_factor, count)[sized], lengths)
+    load = _flat(loads, sized, total) * np.repeat(np.broadcast_to(load_factor, count)[sized], lengths)
+    cards = MeasuredCards(position, load, lengths, tuple(None if times[i] is None else np.asarray(times[i], float)
+                                                         for i in sized))
+    if sized:
+        finite_position = np.isfinite(position)
+        finite_load = np.isfinite(load)
+        starts = cards.starts
+        bad_position = np.logical_or.reduceat(~finite_position, starts)
+        bad_load = np.logical_or.reduceat(~finite_load, starts)
+        # ptp over NaNs is NaN and fails no comparison below; those cards are already flagged
+        span_x = cards.segment_max(position) - cards.segment_min(position)
+        span_f = cards.segment_max(load) - cards.segment_min(load)
+        largest_x = cards.segment_max(np.abs(position))
+        largest_f = cards.segment_max(np.abs(load))
+        for k, i in enumerate(sized):
+            x, f, t = cards.card(k)
+            if bad_position[k]:
+                errors[i] = CardError(f"position[{np.flatnonzero(~np.isfinite(x))[0]}]", "is not a finite number")
+            elif bad_load[k]:
+                errors[i] = CardError(f"load[{np.flatnonzero(~np.isfinite(f))[0]}]", "is not a finite number")
+            elif span_x[k] <= 1e-6 * max(1.0, largest_x[k]):
+                errors[i] = CardError("position", "is constant: the polished rod does not move")
+            elif span_f[k] <= 0:
+                errors[i] = CardError("load", "is constant")
+            elif largest_f[k] > MAX_LOAD:
+                errors[i] = CardError("load", f"exceeds {MAX_LOAD / 1e3:.0f} kN: check the load unit")
+            elif t is not None:
+                errors[i] = _time_error(t)
+    usable = np.array([errors[i] is None for i in sized], dtype=bool)
+    if not usable.all():
+        keep = np.repeat(usable, lengths)
+        cards = MeasuredCards(position[keep], load[keep], lengths[usable],
+                              tuple(t for t, ok in zip(cards.time, usable) if ok))
+    return cards, errors
+
+
+def _time_error(time: np.ndarray) -> CardError | None:
+    bad = np.flatnonzero(~np.isfinite(time))
+    if bad.size:
+        return CardError(f"time[{bad[0]}]", "is not a finite number")
+    step = np.diff(time)
+    if np.any(step <= 0):
+        return CardError(f"time[{int(np.argmax(step <= 0)) + 1}]", "sample times must increase")
+    return None
+
+
 def validate_card(position, load, time=None) -> None:
-    """Raise :class:`CardError` for a card no diagnosis can use: lengths that differ, fewer than
-    40 or more than 5,000 points, NaN or infinite values, a constant position, sample times that
-    do not increase, absurd loads. ``position`` [m], ``load`` [N], ``time`` [s]."""
-    position = np.asarray(position, dtype=float)
-    load = np.asarray(load, dtype=float)
-    if position.ndim != 1 or load.ndim != 1:
-        raise CardError("position", "position and load must be flat lists of numbers")
-    if position.size != load.size:
-        raise CardError("load", f"has {load.size} points but position has {position.size}")
-    if not MIN_POINTS <= position.size <= MAX_POINTS:
-        raise CardError("position", f"has {position.size} points; a card needs {MIN_POINTS} to {MAX_POINTS}")
-    for name, values in (("position", position), ("load", load)):
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise CardError(f"{name}[{bad[0]}]", "is not a finite number")
-    if np.ptp(position) <= 1e-6 * max(1.0, float(np.max(np.abs(position)))):
-        raise CardError("position", "is constant: the polished rod does not move")
-    if np.ptp(load) <= 0:
-        raise CardError("load", "is constant")
-    if np.max(np.abs(load)) > MAX_LOAD:
-        raise CardError("load", f"exceeds {MAX_LOAD / 1e3:.0f} kN: check the load unit")
-    if time is not None:
-        time = np.asarray(time, dtype=float)
-        if time.shape != position.shape:
-            raise CardError("time", f"has {time.size} points but position has {position.size}")
-        bad = np.flatnonzero(~np.isfinite(time))
-        if bad.size:
-            raise CardError(f"time[{bad[0]}]", "is not a finite number")
-        step = np.diff(time)
-        if np.any(step <= 0):
-            raise CardError(f"time[{int(np.argmax(step <= 0)) + 1}]", "sample times must increase")
+    """Raise the :class:`CardError` :func:`measured_cards` finds for one card ``position`` [m],
+    ``load`` [N], ``time`` [s]."""
+    error = measured_cards([np.asarray(position, float)], [np.asarray(load, float)],
+                           [None if time is None else np.asarray(time, float)])[1][0]
+    if error is not None:
+        raise error
 
 
-def _drop_closing_point(position, load, time):
+def _without_closing_point(cards: MeasuredCards) -> MeasuredCards:
     """Drop a repeated first point at the end (many controllers close the loop that way)."""
-    span = max(np.ptp(position), 1e-12)
-    if abs(position[-1] - position[0]) < 1e-6 * span and abs(load[-1] - load[0]) < 1e-6 * max(np.ptp(load), 1e-12):
-        return position[:-1], load[:-1], (None if time is None else time[:-1])
-    return position, load, time
+    starts = cards.starts
+    last = starts + cards.lengths - 1
+    x, f = cards.position, cards.load
+    span_x = np.maximum(cards.segment_max(x) - cards.segment_min(x), 1e-12)
+    span_f = np.maximum(cards.segment_max(f) - cards.segment_min(f), 1e-12)
+    closing = (np.abs(x[last] - x[starts]) < 1e-6 * span_x) & (np.abs(f[last] - f[starts]) < 1e-6 * span_f)
+    if not closing.any():
+        return cards
+    keep = np.ones(x.size, dtype=bool)
+    keep[last[closing]] = False
+    time = tuple(t if t is None or not c else t[:-1] for t, c in zip(cards.time, closing))
+    return MeasuredCards(x[keep], f[keep], cards.lengths - closing, time)
+
+
+def prepare_cards(cards: MeasuredCards, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Measured cards made ready for features: closed loops without a repeated point, resampled
+    to ``points`` samples at equal time steps (by the sample times when given, else taking the
+    samples as equally spaced in time), rotated to start at bottom dead centre (lowest position)
+    and shifted so that position 0 is the bottom. Returns (position [m], load [N]), (B, points)."""
+    cards = _without_closing_point(cards)
+    n, starts = cards.lengths, cards.starts
+    rows = len(cards)
+    # phase of each sample within its stroke, 0 <= phase < 1
+    phase = (np.arange(cards.position.size) - np.repeat(starts, n)) / np.repeat(n, n)
+    for i, t in enumerate(cards.time):
+        if t is not None:
+            step = np.median(np.diff(t))
+            phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / (t[-1] - t[0] + step)
+    start = phase[starts + cards.segment_argmin(cards.position)]
+    target = (start[:, None] + np.arange(points) / points) % 1.0
+    # periodic interpolation for all cards in one call: each card's first sample repeated at
+    # phase 1, and card i's phases shifted by 2i so that the cards never overlap
+    ends = starts + n
+    offset = 2.0 * np.repeat(np.arange(rows), n + 1)
+    grid = np.insert(phase, ends, 1.0) + offset
+    query = (target + 2.0 * np.arange(rows)[:, None]).ravel()
+    x = np.interp(query, grid, np.insert(cards.position, ends, cards.position[starts])).reshape(rows, points)
+    f = np.interp(query, grid, np.insert(cards.load, ends, cards.load[starts])).reshape(rows, points)
+    return x - x.min(axis=1, keepdims=True), f
 
 
 def prepare_card(position, load, time=None, points: int = 200) -> tuple[np.ndarray, np.ndarray]:
-    """A measured card made ready for features: closed loop without a repeated point, resampled
-    to ``points`` samples at equal time steps (by the sample times when given, else taking the
-    samples as equally spaced in time), rotated to start at bottom dead centre (lowest position)
-    and shifted so that position 0 is the bottom. Returns (position [m], load [N])."""
-    position = np.asarray(position, dtype=float)
-    load = np.asarray(load, dtype=float)
-    time = None if time is None else np.asarray(time, dtype=float)
-    position, load, time = _drop_closing_point(position, load, time)
-    n = position.size
-    if time is None:
-        phase = np.arange(n) / n
-    else:
-        step = np.median(np.diff(time))
-        period = time[-1] - time[0] + step
-        phase = (time - time[0]) / period
-    start = phase[int(np.argmin(position))]
-    target = (start + np.arange(points) / points) % 1.0
-    x = np.interp(target, phase, position, period=1.0)
-    f = np.interp(target, phase, load, period=1.0)
-    return x - x.min(), f
+    """:func:`prepare_cards` of one card ``position`` [m], ``load`` [N], ``time`` [s]."""
+    x, f = prepare_cards(MeasuredCards.from_arrays([position], [load], [time]), points)
+    return x[0], f[0]
 
 
 def direct_normalise(position: np.ndarray, load: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,23 +273,29 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     return np.where(high > 1, relative - high + 1, relative)
 
 
-def card_quality(position, load, stroke_length=None) -> list[str]:
-    """Flags for a usable but suspicious card: ``few_points`` (< 100: a computed downhole card
+def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> list[list[str]]:
+    """Flags for usable but suspicious cards: ``few_points`` (< 100: a computed downhole card
     distorts), ``not_closed`` (end far from start), ``stroke_mismatch`` (more than 15 % off the
     well's stroke [m]), ``load_offset_suspected`` (minimum load below zero)."""
-    position = np.asarray(position, dtype=float)
-    load = np.asarray(load, dtype=float)
-    flags = []
-    if position.size < 100:
-        flags.append("few_points")
-    span_x, span_f = np.ptp(position), np.ptp(load)
+    x, f, n = cards.position, cards.load, cards.lengths
+    starts = cards.starts
+    last = starts + n - 1
+    low_x, low_f = cards.segment_min(x), cards.segment_min(f)
+    span_x, span_f = cards.segment_max(x) - low_x, cards.segment_max(f) - low_f
     # a closed card's last point is about one step from its first (mean step of the unit square)
-    step = np.mean(np.hypot(np.diff(position) / span_x, np.diff(load) / span_f))
-    gap = np.hypot((position[-1] - position[0]) / span_x, (load[-1] - load[0]) / span_f)
-    if gap > max(5 * step, 0.05):
-        flags.append("not_closed")
-    if stroke_length and abs(span_x / stroke_length - 1) > 0.15:
-        flags.append("stroke_mismatch")
-    if load.min() < 0:
-        flags.append("load_offset_suspected")
-    return flags
+    steps = np.hypot(np.diff(x, append=x[-1:]) / np.repeat(span_x, n), np.diff(f, append=f[-1:]) / np.repeat(span_f, n))
+    steps[last] = 0.0  # the step from one card to the next
+    step = np.add.reduceat(steps, starts) / (n - 1)
+    gap = np.hypot((x[last] - x[starts]) / span_x, (f[last] - f[starts]) / span_f)
+    flags = {
+        "few_points": n < 100,
+        "not_closed": gap > np.maximum(5 * step, 0.05),
+        "stroke_mismatch": (np.abs(span_x / stroke_length - 1) > 0.15) if stroke_length else np.zeros(len(n), bool),
+        "load_offset_suspected": low_f < 0,
+    }
+    return [[name for name, raised in flags.items() if raised[i]] for i in range(len(n))]
+
+
+def card_quality(position, load, stroke_length=None) -> list[str]:
+    """:func:`card_qualities` of one card ``position`` [m], ``load`` [N]; ``stroke_length`` [m]."""
+    return card_qualities(MeasuredCards.from_arrays([position], [load]), stroke_length)[0]

@@ -13,7 +13,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .cards import prepare_card
+from .cards import MeasuredCards, prepare_cards
 from .conditions import CONDITION_IDS, fault_parameters
 from .solver import Perturbation, simulate
 from .wells import Well
@@ -96,10 +96,10 @@ def simulated_card_set(
     else:
         positions, loads = measure(result.position, result.load, well.fluid_load,
                                    well.buoyant_rod_weight + well.fluid_load, rng, error)
-    prepared = [prepare_card(x, f, points=PREPARED_POINTS) for x, f in zip(positions, loads)]
+    prepared_position, prepared_load = prepare_cards(MeasuredCards.from_arrays(positions, loads), PREPARED_POINTS)
     return CardSet(
-        position=np.array([p[0] for p in prepared]),
-        load=np.array([p[1] for p in prepared]),
+        position=prepared_position,
+        load=prepared_load,
         condition=np.array(ids),
         severity=severity,
         liquid_rate=result.liquid_rate,

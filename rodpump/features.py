@@ -34,16 +34,17 @@ CHAIN_SAMPLES = 32  # chain code sampled at this many points along the curve
 
 def arc_length_resample(x: np.ndarray, y: np.ndarray, points: int = ARC_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """Resample closed curves (B, n) to ``points`` samples equally spaced along their length."""
+    rows = x.shape[0]
     xc = np.concatenate([x, x[:, :1]], axis=1)
     yc = np.concatenate([y, y[:, :1]], axis=1)
-    s = np.concatenate([np.zeros((x.shape[0], 1)), np.cumsum(np.hypot(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
-    rx = np.empty((x.shape[0], points))
-    ry = np.empty((x.shape[0], points))
-    for i in range(x.shape[0]):
-        t = np.linspace(0.0, s[i, -1], points, endpoint=False)
-        rx[i] = np.interp(t, s[i], xc[i])
-        ry[i] = np.interp(t, s[i], yc[i])
-    return rx, ry
+    s = np.concatenate([np.zeros((rows, 1)), np.cumsum(np.hypot(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
+    # all curves in one interpolation: arc length as a share of each curve's length, curve i
+    # shifted by 2i so that the curves never overlap
+    shift = 2.0 * np.arange(rows)[:, None]
+    grid = (s / np.maximum(s[:, -1:], 1e-300) + shift).ravel()
+    query = (np.arange(points) / points + shift).ravel()
+    return (np.interp(query, grid, xc.ravel()).reshape(rows, points),
+            np.interp(query, grid, yc.ravel()).reshape(rows, points))
 
 
 def fourier_descriptors(x: np.ndarray, y: np.ndarray, harmonics: int = HARMONICS) -> np.ndarray:
@@ -129,12 +130,12 @@ def freeman_chain_code(x: np.ndarray, y: np.ndarray, grid: int = CHAIN_GRID,
     direction = np.round(np.arctan2(dy, dx) / (np.pi / 4)).astype(int) % 8
     histogram = np.stack([np.sum(moved & (direction == d), axis=1) for d in range(8)], axis=1).astype(float)
     histogram /= np.maximum(histogram.sum(axis=1, keepdims=True), 1.0)
-    codes = np.zeros((x.shape[0], samples))
-    for i in range(x.shape[0]):
-        steps = direction[i][moved[i]]
-        if steps.size == 0:
-            continue
-        codes[i] = steps[np.linspace(0, steps.size, samples, endpoint=False).astype(int)]
+    # the code at ``samples`` equally spaced ranks among each curve's moves
+    count = moved.sum(axis=1)
+    rank = (np.arange(samples)[None, :] * (count[:, None] / samples)).astype(int)
+    order = np.argsort(~moved, axis=1, kind="stable")  # positions of the moves first, in order
+    rows = np.arange(x.shape[0])[:, None]
+    codes = np.where(count[:, None] > 0, direction[rows, order[rows, rank]], 0)
     angle = codes * (np.pi / 4)
     return np.concatenate([histogram, np.cos(angle), np.sin(angle)], axis=1)
 

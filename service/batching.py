@@ -1,9 +1,14 @@
 """Micro-batching of single-card diagnoses.
 
-Cards posted one per request by many SCADA clients at once are gathered for at most
-``max_wait`` seconds (or ``max_batch`` cards) and diagnosed together: one feature matrix and one
-ONNX call per well, one Redis round trip for the lot. Per card, numpy's per-call overhead on tiny
-arrays is what dominates; batching spreads it. A lone card waits ``max_wait`` at most.
+Cards posted one per request by many SCADA clients at once are diagnosed together: one feature
+matrix and one ONNX call per well, one Redis round trip for the lot. Per card, numpy's per-call
+overhead on tiny arrays is what dominates; batching spreads it.
+
+The batch is whatever is ready when the batcher runs ("natural" batching, as in a database's
+group commit): while one batch is diagnosed, the event loop cannot run, so the requests that
+arrive meanwhile wait in their sockets; the next loop iteration parses them all and they form
+the next batch. A lone card waits for nothing, and under load the batches grow by themselves.
+A timed wait would not help: the requests it waits for need the very loop it holds.
 """
 
 from __future__ import annotations
@@ -16,10 +21,9 @@ log = logging.getLogger("rodpump.service")
 
 
 class CardBatcher:
-    def __init__(self, handle: Callable[[list], list], max_batch: int = 64, max_wait: float = 0.001):
+    def __init__(self, handle: Callable[[list], list], max_batch: int = 64):
         self.handle = handle  # items [(well_id, card, started, received)] -> results or exceptions
         self.max_batch = max_batch
-        self.max_wait = max_wait
         self.queue: asyncio.Queue | None = None
         self.task: asyncio.Task | None = None
 
@@ -37,7 +41,7 @@ class CardBatcher:
 
     async def submit(self, item) -> dict:
         future = asyncio.get_running_loop().create_future()
-        await self.queue.put((item, future))
+        self.queue.put_nowait((item, future))
         result = await future
         if isinstance(result, Exception):
             raise result
@@ -46,15 +50,10 @@ class CardBatcher:
     async def _run(self) -> None:
         while True:
             batch = [await self.queue.get()]
-            deadline = asyncio.get_running_loop().time() + self.max_wait
-            while len(batch) < self.max_batch:
-                timeout = deadline - asyncio.get_running_loop().time()
-                if timeout <= 0:
-                    break
-                try:
-                    batch.append(await asyncio.wait_for(self.queue.get(), timeout))
-                except asyncio.TimeoutError:
-                    break
+            # one more loop iteration: requests parsed in the same iteration as the first join
+            await asyncio.sleep(0)
+            while len(batch) < self.max_batch and not self.queue.empty():
+                batch.append(self.queue.get_nowait())
             try:
                 results = self.handle([item for item, _ in batch])
             except Exception as exc:  # e.g. Redis down: every card of the batch gets the error

@@ -10,7 +10,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from rodpump.analysis import card_analyses
-from rodpump.cards import CardError, card_quality, prepare_card, validate_card
+from rodpump.cards import MeasuredCards, card_qualities, measured_cards, prepare_cards
 from rodpump.conditions import CONDITION_IDS, condition
 from rodpump.features import FEATURE_VERSION, card_features
 from rodpump.wells import UNITS
@@ -24,86 +24,86 @@ LOAD_FACTORS = {unit: UNITS["force"][unit.lower()] for unit in ("N", "kN", "lbf"
 
 
 @dataclass
-class PreparedCard:
-    card_id: str
-    position: np.ndarray  # [m] as measured, SI
-    load: np.ndarray  # [N]
-    time: np.ndarray | None
-    measured_at: datetime
-    prepared: tuple[np.ndarray, np.ndarray]
-    quality: list[str]
+class CheckedCards:
+    """The usable cards of one group, in SI units: as measured (end to end, ``measured``),
+    prepared for features (``position`` [m], ``load`` [N], (B, PREPARED_POINTS)), and flagged."""
+
+    card_ids: list[str]
+    measured: MeasuredCards
+    measured_at: list[datetime]
+    position: np.ndarray
+    load: np.ndarray
+    quality: list[list[str]]
+
+    def __len__(self) -> int:
+        return len(self.card_ids)
 
 
-def to_si(card) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    position = np.asarray(card.position, dtype=float) * POSITION_FACTORS[card.position_unit]
-    load = np.asarray(card.load, dtype=float) * LOAD_FACTORS[card.load_unit]
-    times = None if card.time is None else np.asarray(card.time, dtype=float)
-    return position, load, times
-
-
-def check_card(card, stroke_length: float | None, received: datetime) -> PreparedCard:
-    """Validate (CardError -> 422 naming the field), convert to SI, prepare, flag quality."""
-    position, load, times = to_si(card)
-    try:
-        validate_card(position, load, times)
-    except CardError as exc:
-        raise ApiError(422, "invalid_card", str(exc), exc.field) from None
-    measured = card.measured_at or received
-    if measured.tzinfo is None:
-        measured = measured.replace(tzinfo=timezone.utc)
-    return PreparedCard(
-        card_id=card.card_id or uuid.uuid4().hex,
-        position=position, load=load, time=times, measured_at=measured,
-        prepared=prepare_card(position, load, times, PREPARED_POINTS),
-        quality=card_quality(position, load, stroke_length),
+def check_cards(cards: list, stroke_length: float | None, received: datetime
+                ) -> tuple[CheckedCards, list[ApiError | None]]:
+    """Validate all ``cards`` at once (a CardError becomes a 422 naming the field), convert them
+    to SI, prepare and flag the usable ones. Returns those and, per card, None or its error."""
+    measured, card_errors = measured_cards(
+        [c.position for c in cards], [c.load for c in cards], [c.time for c in cards],
+        np.array([POSITION_FACTORS[c.position_unit] for c in cards]),
+        np.array([LOAD_FACTORS[c.load_unit] for c in cards]),
     )
+    usable = [c for c, e in zip(cards, card_errors) if e is None]
+    errors = [None if e is None else ApiError(422, "invalid_card", str(e), e.field) for e in card_errors]
+    stamps = []
+    for card in usable:
+        stamp = card.measured_at or received
+        stamps.append(stamp.replace(tzinfo=timezone.utc) if stamp.tzinfo is None else stamp)
+    position, load = prepare_cards(measured, PREPARED_POINTS) if usable else (np.empty((0, PREPARED_POINTS)),) * 2
+    checked = CheckedCards(
+        card_ids=[c.card_id or uuid.uuid4().hex for c in usable], measured=measured, measured_at=stamps,
+        position=position, load=load, quality=card_qualities(measured, stroke_length) if usable else [],
+    )
+    return checked, errors
 
 
-def classify(model: LoadedModel, cards: list[PreparedCard]) -> list[tuple[str, dict[str, float]]]:
+def classify(model: LoadedModel, cards: CheckedCards) -> list[tuple[str, dict[str, float]]]:
     """One feature matrix and one ONNX call for all ``cards`` (same model)."""
     meta = model.meta
     if meta.get("feature_version") != FEATURE_VERSION:
         raise ApiError(503, "model_outdated", f"model {model.name}/{model.version} was trained on feature "
                        f"version {meta.get('feature_version')}, this service computes {FEATURE_VERSION}")
-    position = np.stack([c.prepared[0] for c in cards])
-    load = np.stack([c.prepared[1] for c in cards])
-    features = card_features(meta["feature_set"], position, load, **meta.get("static_loads", {}))
+    features = card_features(meta["feature_set"], cards.position, cards.load, **meta.get("static_loads", {}))
     labels, probabilities = model.predict(features)
     classes = meta.get("classes", list(CONDITION_IDS))
-    return [
-        (classes[label], {c: round(float(p), 5) for c, p in zip(classes, row)})
-        for label, row in zip(labels, probabilities)
-    ]
+    return [(classes[label], dict(zip(classes, row)))
+            for label, row in zip(labels.tolist(), np.round(probabilities.astype(float), 5).tolist())]
 
 
-def analyses(cards: list[PreparedCard], well) -> list[dict | None]:
+def analyses(cards: CheckedCards, well) -> list[dict | None]:
     """The card quantities of every diagnosis answer, for a group of one well's cards at once
     (the downhole card itself is in the card's detail view, not in each answer)."""
     if well is None:
         return [None] * len(cards)
-    values = card_analyses(np.stack([c.prepared[0] for c in cards]), np.stack([c.prepared[1] for c in cards]), well)
-    return [{k: round(v, 4) for k, v in v_.items()} for v_ in values]
+    return [{k: round(v, 4) for k, v in values.items()} for values in card_analyses(cards.position, cards.load, well)]
 
 
-def record(card: PreparedCard, well_id: str | None, model: LoadedModel, result, started: float,
+def record(cards: CheckedCards, k: int, well_id: str | None, model: LoadedModel, result, started: float,
            received: datetime, analysis: dict | None = None) -> dict:
+    """The stored diagnosis of card ``k`` of ``cards``, with the card as measured (SI)."""
     condition_id, probabilities = result
+    position, load, times = cards.measured.card(k)
+    measured_at = cards.measured_at[k]
     return {
-        "card_id": card.card_id,
+        "card_id": cards.card_ids[k],
         "well_id": well_id,
         "condition": condition_id,
         "condition_name": condition(condition_id).name,
         "probabilities": probabilities,
         "model": model.label,
         "feature_set": model.meta["feature_set"],
-        "quality": card.quality,
+        "quality": cards.quality[k],
         "analysis": analysis,
-        "measured_at": card.measured_at.isoformat().replace("+00:00", "Z"),
-        "measured_at_epoch": card.measured_at.timestamp(),
+        "measured_at": measured_at.isoformat().replace("+00:00", "Z"),
+        "measured_at_epoch": measured_at.timestamp(),
         "received_at": received.isoformat().replace("+00:00", "Z"),
         "latency_ms": round(1e3 * (time.perf_counter() - started), 3),
-        "card": {"position_m": np.round(card.position, 5), "load_n": np.round(card.load, 2),
-                 "time_s": card.time},
+        "card": {"position_m": np.round(position, 5), "load_n": np.round(load, 2), "time_s": times},
     }
 
 

@@ -182,27 +182,28 @@ def _diagnose_group(redis, registry, settings, well_id, well, cards, started, re
     results: list = [None] * len(cards)
     known = {} if well_id is None else card_store.existing(
         redis, well_id, [c.card_id for c in cards if c.card_id])
-    todo = []
     for i, card in enumerate(cards):
         if card.card_id and card.card_id in known:
             results[i] = diagnosis.public(known[card.card_id], stored=False)
-            continue
-        try:
-            todo.append((i, diagnosis.check_card(card, None if well is None else well.stroke_length, received)))
-        except ApiError as exc:
-            results[i] = exc
+    fresh = [i for i, r in enumerate(results) if r is None]
+    checked, errors = diagnosis.check_cards([cards[i] for i in fresh],
+                                            None if well is None else well.stroke_length, received)
+    todo = [i for i, error in zip(fresh, errors) if error is None]
+    for i, error in zip(fresh, errors):
+        if error is not None:
+            results[i] = error
     if todo:
         model = registry.fleet() if well_id is None else registry.for_well(well_id)
-        classified = diagnosis.classify(model, [p for _, p in todo])
-        quantities = diagnosis.analyses([p for _, p in todo], well)
-        records = [diagnosis.record(p, well_id, model, r, started, received, a)
-                   for (_, p), r, a in zip(todo, classified, quantities)]
+        classified = diagnosis.classify(model, checked)
+        quantities = diagnosis.analyses(checked, well)
+        records = [diagnosis.record(checked, k, well_id, model, r, started, received, a)
+                   for k, (r, a) in enumerate(zip(classified, quantities))]
         created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
-        for (i, prepared), rec, new in zip(todo, records, created):
+        for i, rec, new in zip(todo, records, created):
             if new:
                 results[i] = diagnosis.public(rec, stored=True)
             else:  # a concurrent post of the same card_id won: answer with what is stored
-                results[i] = diagnosis.public(card_store.get(redis, well_id, prepared.card_id), stored=False)
+                results[i] = diagnosis.public(card_store.get(redis, well_id, rec["card_id"]), stored=False)
     return results
 
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from rodpump.cards import (CardError, card_quality, direct_normalise, prepare_card, relative_normalise,
-                           validate_card)
+from rodpump.cards import (CardError, card_qualities, card_quality, direct_normalise, measured_cards,
+                           prepare_card, prepare_cards, relative_normalise, validate_card)
 
 N = 200
 TAU = np.arange(N) / N
@@ -61,3 +61,44 @@ def test_quality_flags():
     assert "stroke_mismatch" in card_quality(POSITION, LOAD, 8.0)
     assert "load_offset_suspected" in card_quality(POSITION, LOAD - 50e3, 5.0)
     assert "not_closed" in card_quality(POSITION[:120], LOAD[:120], 5.0)
+
+
+def _ragged_cards():
+    """Cards of different lengths: one closed by a repeated point, one with bunched sample
+    times, one short (few points) and one shifted below zero load."""
+    rng = np.random.default_rng(3)
+    cards = []
+    for n, shift in ((120, 10), (201, 57), (333, 0), (90, 30)):
+        tau = np.arange(n) / n
+        x = np.roll(2.5 * (1 - np.cos(2 * np.pi * tau)), -shift)
+        f = np.roll(40e3 + 20e3 * np.sin(2 * np.pi * tau + 0.3), -shift)
+        cards.append([x, f, None])
+    cards[1][0], cards[1][1] = np.append(cards[1][0], cards[1][0][0]), np.append(cards[1][1], cards[1][1][0])
+    t = np.sort(rng.uniform(0, 10, 333))
+    cards[2] = [2.5 * (1 - np.cos(2 * np.pi * t / 10)), 40e3 + 20e3 * np.sin(2 * np.pi * t / 10), t]
+    cards[3][1] = cards[3][1] - 45e3
+    return cards
+
+
+def test_a_ragged_batch_equals_each_card_alone():
+    cards = _ragged_cards()
+    batch, errors = measured_cards(*zip(*cards))
+    assert errors == [None] * 4 and list(batch.lengths) == [120, 202, 333, 90]
+    x, f = prepare_cards(batch, points=150)
+    flags = card_qualities(batch, 5.0)
+    for i, (position, load, time) in enumerate(cards):
+        alone_x, alone_f = prepare_card(position, load, time, points=150)
+        assert np.allclose(x[i], alone_x, atol=1e-9) and np.allclose(f[i], alone_f, atol=1e-6)
+        assert flags[i] == card_quality(position, load, 5.0)
+    assert flags[3] == ["few_points", "load_offset_suspected"]
+
+
+def test_errors_are_per_card_and_units_convert():
+    good_x, good_f = POSITION / 0.0254, LOAD / 4.4482216152605  # inches and pounds-force
+    positions = [good_x, good_x[:30], np.where(TAU == TAU[5], np.nan, good_x), good_x, good_x]
+    loads = [good_f, good_f[:30], good_f, good_f[:-1], good_f]
+    batch, errors = measured_cards(positions, loads, None, 0.0254, 4.4482216152605)
+    assert [e and e.field for e in errors] == [None, "position", "position[5]", "load", None]
+    assert list(batch.lengths) == [N, N]
+    x, f, _ = batch.card(1)
+    assert np.allclose(x, POSITION) and np.allclose(f, LOAD)

@@ -24,8 +24,9 @@ def test_every_set_is_finite_and_batched(kind):
     batch = np.stack([X, X * 1.1]), np.stack([F, F * 0.9])
     out = card_features(kind, *batch, static_load_min=25e3, fluid_load=35e3)
     assert out.shape[0] == 2 and np.all(np.isfinite(out))
-    single = card_features(kind, X[None], F[None], static_load_min=25e3, fluid_load=35e3)
-    assert np.allclose(single[0], out[0])
+    for i in range(2):  # each row as if computed alone
+        single = card_features(kind, batch[0][i:i + 1], batch[1][i:i + 1], static_load_min=25e3, fluid_load=35e3)
+        assert np.allclose(single[0], out[i], rtol=1e-9, atol=1e-9)
 
 
 def test_k1_k2_are_shares():
