@@ -1,10 +1,13 @@
 """Card intake throughput and latency: the API under uvicorn (one process, pinned to one core),
 a load generator in this process on the other core, 200-point cards posted at concurrency 16 for
 ``--seconds`` (>= 10) to a well with its own trained model; in the same run, GET /healthz at the
-same concurrency as the baseline; then one POST /v1/cards:batch of 1,000 cards.
+same concurrency as the baseline; then POST /v1/cards:batch of 1,000 cards, three times.
+The card load and the baseline alternate ``--repeats`` times; the figures are medians over the
+repeats (each repeat's ratio is against the baseline measured right after it). The baseline's
+own p99 shows the machine's scheduling stalls, which no request can avoid.
 Prints one JSON object as its last line.
 
-    .venv/bin/python bench/diagnose.py [--seconds 12]
+    .venv/bin/python bench/diagnose.py [--seconds 12] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -84,6 +87,7 @@ def request_bytes(method: str, path: str, body: dict | None, host: str) -> bytes
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=12.0)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     well_data = json.loads((ROOT / "examples" / "wells" / "seed_well_01.json").read_text())
     well = well_from_dict(well_data)
@@ -102,9 +106,13 @@ def main() -> None:
             host, port = url.split("//")[1].split(":")
             posts = [request_bytes("POST", f"/v1/wells/{WELL_ID}/cards", c, host) for c in card_bodies]
             asyncio.run(load(host, int(port), posts, 2.0))  # warm-up
-            latencies, errors = asyncio.run(load(host, int(port), posts, args.seconds))
-            baseline, _ = asyncio.run(load(host, int(port), [request_bytes("GET", "/healthz", None, host)],
-                                           min(args.seconds, 10.0)))
+            healthz = [request_bytes("GET", "/healthz", None, host)]
+            runs = []
+            for _ in range(args.repeats):
+                latencies, errors = asyncio.run(load(host, int(port), posts, args.seconds))
+                baseline, _ = asyncio.run(load(host, int(port), healthz, min(args.seconds, 10.0)))
+                runs.append(summary(latencies, args.seconds, errors) | {
+                    "baseline": summary(baseline, min(args.seconds, 10.0), 0)})
             batch = {"cards": [{"well_id": WELL_ID, **card_bodies[i % len(card_bodies)]} for i in range(1000)]}
             batch_times = []
             for _ in range(3):
@@ -112,23 +120,37 @@ def main() -> None:
                 reply = http.post("/v1/cards:batch", json=batch)
                 batch_times.append(time.perf_counter() - start)
                 assert reply.status_code == 200 and reply.json()["diagnosed"] == 1000, reply.text[:300]
-    ordered = sorted(latencies)
-    rate = len(latencies) / args.seconds
-    baseline_rate = len(baseline) / min(args.seconds, 10.0)
+
+    def median(key, baseline=False):
+        return round(statistics.median((r["baseline"] if baseline else r)[key] for r in runs), 3)
+
     print(json.dumps({
-        "cards_per_second": round(rate, 1),
-        "p50_ms": round(1e3 * statistics.median(ordered), 2),
-        "p99_ms": round(1e3 * ordered[int(0.99 * (len(ordered) - 1))], 2),
-        "baseline_per_second": round(baseline_rate, 1),
-        "ratio_to_baseline": round(rate / baseline_rate, 3),
+        "cards_per_second": median("per_second"),
+        "p50_ms": median("p50_ms"),
+        "p99_ms": median("p99_ms"),
+        "baseline_per_second": median("per_second", baseline=True),
+        "ratio_to_baseline": round(statistics.median(r["per_second"] / r["baseline"]["per_second"] for r in runs), 3),
         "batch_1000_seconds": round(statistics.median(batch_times), 3),
-        "errors": errors,
-        "requests": len(latencies),
+        "baseline_p99_ms": median("p99_ms", baseline=True),
+        "runs": [{k: r[k] for k in ("per_second", "p50_ms", "p90_ms", "p99_ms", "max_ms")}
+                 | {"baseline_per_second": r["baseline"]["per_second"], "baseline_p99_ms": r["baseline"]["p99_ms"]}
+                 for r in runs],
+        "errors": sum(r["errors"] for r in runs),
         "concurrency": CONCURRENCY,
         "model": model,
         "api_cpu": api_cpu,
         "load_cpu": load_cpu,
     }))
+
+
+def summary(latencies: list[float], seconds: float, errors: int) -> dict:
+    ordered = sorted(latencies)
+
+    def quantile(q):
+        return round(1e3 * ordered[int(q * (len(ordered) - 1))], 2)
+
+    return {"per_second": round(len(ordered) / seconds, 1), "p50_ms": quantile(0.5), "p90_ms": quantile(0.9),
+            "p99_ms": quantile(0.99), "max_ms": quantile(1.0), "requests": len(ordered), "errors": errors}
 
 
 if __name__ == "__main__":

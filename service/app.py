@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 from contextlib import asynccontextmanager
 
@@ -57,6 +58,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.batcher = CardBatcher(
             lambda items: diagnose_submitted(app.state.redis, app.state.registry, settings, items))
         app.state.batcher.start()
+        # Everything imported and built so far lives as long as the process. Left to the cyclic
+        # garbage collector, every full collection walks those millions of objects (about 50 ms
+        # here, once a second under load: the intake's whole p99); frozen, it skips them.
+        gc.collect()
+        gc.freeze()
         if not settings.key_roles():
             log.warning("*** NO API KEYS CONFIGURED: the API is OPEN to anyone who can reach it. "
                         "Set API_KEYS=key:role,... (roles scada, operator, admin). ***")

@@ -32,16 +32,17 @@ def existing(redis: Redis, well_id: str, card_ids: list[str]) -> dict[str, dict]
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
     whether it was new. One round trip for the lot, then trimming of each well's history."""
-    wells = sorted({r["well_id"] for r in records})
+    by_well: dict[str, dict[str, float]] = {}
     with redis.pipeline(transaction=False) as pipe:
         for r in records:
             pipe.set(card_key(r["well_id"], r["card_id"]), orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY), nx=True)
-            pipe.zadd(index_key(r["well_id"]), {r["card_id"]: r["measured_at_epoch"]}, nx=True)
-        for well_id in wells:
+            by_well.setdefault(r["well_id"], {})[r["card_id"]] = r["measured_at_epoch"]
+        for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place
+            pipe.zadd(index_key(well_id), scores, nx=True)
             pipe.zcard(index_key(well_id))
         outcome = pipe.execute()
-    created = [bool(outcome[2 * i]) for i in range(len(records))]
-    for well_id, count in zip(wells, outcome[2 * len(records):]):
+    created = [bool(new) for new in outcome[:len(records)]]
+    for well_id, count in zip(by_well, outcome[len(records) + 1::2]):
         if count > limit + max(1, limit // 50):  # trim in steps, not on every card
             _trim(redis, well_id, count, limit)
     return created
