@@ -10,6 +10,7 @@ from fastapi import FastAPI
 from redis import Redis
 
 from .batching import CardBatcher
+from .deps import Intake
 from .errors import install_handlers
 from .limits import BodyLimitMiddleware
 from .metrics import Metrics, MetricsMiddleware
@@ -28,7 +29,7 @@ def connect_redis(url: str) -> Redis:
 
 def _document_raw_bodies(app: FastAPI) -> None:
     """The card routes parse their bodies themselves (for speed); put those body models into the
-    OpenAPI components their routes refer to."""
+    OpenAPI components their routes refer to, and the API-key schemes beside them."""
     from fastapi.openapi.utils import get_openapi  # noqa: PLC0415
     from pydantic.json_schema import models_json_schema  # noqa: PLC0415
 
@@ -40,7 +41,14 @@ def _document_raw_bodies(app: FastAPI) -> None:
                                  routes=app.routes)
             _, extra = models_json_schema([(CardIn, "validation"), (CardBatch, "validation")],
                                           ref_template="#/components/schemas/{model}")
-            schema.setdefault("components", {}).setdefault("schemas", {}).update(extra.get("$defs", {}))
+            components = schema.setdefault("components", {})
+            components.setdefault("schemas", {}).update(extra.get("$defs", {}))
+            # the API-key check reads its headers itself (service/deps.py): say so here
+            components["securitySchemes"] = {
+                "ApiKey": {"type": "apiKey", "in": "header", "name": "X-API-Key"},
+                "Bearer": {"type": "http", "scheme": "bearer"},
+            }
+            schema["security"] = [{"ApiKey": []}, {"Bearer": []}]
             app.openapi_schema = schema
         return app.openapi_schema
 
@@ -58,12 +66,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.batcher = CardBatcher(
             lambda items: diagnose_submitted(app.state.redis, app.state.registry, settings, items))
         app.state.batcher.start()
+        app.state.intake = Intake(app.state.batcher, app.state.redis, settings, app.state.registry, app.state.metrics)
         # Everything imported and built so far lives as long as the process. Left to the cyclic
         # garbage collector, every full collection walks those millions of objects (about 50 ms
         # here, once a second under load: the intake's whole p99); frozen, it skips them.
         gc.collect()
         gc.freeze()
-        if not settings.key_roles():
+        if not settings.key_roles:
             log.warning("*** NO API KEYS CONFIGURED: the API is OPEN to anyone who can reach it. "
                         "Set API_KEYS=key:role,... (roles scada, operator, admin). ***")
         try:
@@ -82,7 +91,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = Metrics(app)
     install_handlers(app)
     app.state.registry = ModelRegistry(settings.model_dir, settings.fleet_model_dir)
-    for router in (health.router, wells.router, models.router, cards.router, simulations.router, jobs.router,
+    # routes are matched in order: the probes and the SCADA card intake, the hot paths, first
+    for router in (health.router, cards.router, wells.router, models.router, simulations.router, jobs.router,
                    metrics.router):
         app.include_router(router)
     _document_raw_bodies(app)

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, Header, Path, Request
+from dataclasses import dataclass
+
+from fastapi import Depends, Path, Request
 from redis import Redis
 
+from .batching import CardBatcher
 from .errors import ApiError
+from .metrics import Metrics
+from .registry import ModelRegistry
 from .settings import Settings
 
 WELL_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
@@ -28,19 +33,41 @@ RedisDep = Annotated[Redis, Depends(get_redis)]
 WellId = Annotated[str, Path(pattern=WELL_ID_PATTERN, description="letters, digits, . _ -; at most 64")]
 
 
+@dataclass(frozen=True)
+class Intake:
+    """What the card intake routes use, gathered once at start-up: one dependency where four
+    would each cost FastAPI about 20 us per request, a tenth of a card's whole budget."""
+
+    batcher: CardBatcher
+    redis: Redis
+    settings: Settings
+    registry: ModelRegistry
+    metrics: Metrics
+
+
+async def get_intake(request: Request) -> Intake:
+    return request.app.state.intake
+
+
+IntakeDep = Annotated[Intake, Depends(get_intake)]
+
+API_KEY_HEADER = "x-api-key"
+
+
 def require(*roles: str):
     """A dependency admitting requests whose API key has one of ``roles`` (any request when the
-    service runs without keys). The key comes in ``X-API-Key`` or ``Authorization: Bearer``."""
+    service runs without keys). The key comes in ``X-API-Key`` or ``Authorization: Bearer``
+    (documented as the OpenAPI security schemes ``ApiKey`` and ``Bearer``). The headers are read
+    from the request itself: declared as header parameters they would cost FastAPI more than
+    the check does, on every request."""
 
-    async def check(
-        settings: SettingsDep,
-        x_api_key: Annotated[str | None, Header()] = None,
-        authorization: Annotated[str | None, Header()] = None,
-    ) -> str | None:
-        keys = settings.key_roles()
+    async def check(request: Request) -> str | None:
+        keys = request.app.state.settings.key_roles
         if not keys:
             return None
-        key = x_api_key
+        headers = request.headers
+        key = headers.get(API_KEY_HEADER)
+        authorization = headers.get("authorization")
         if key is None and authorization and authorization.lower().startswith("bearer "):
             key = authorization[7:].strip()
         if not key:

@@ -5,7 +5,7 @@ Every setting, its environment variable and default is listed in the README.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 from pydantic import Field, field_validator
@@ -48,8 +48,9 @@ class Settings(BaseSettings):
                 raise ValueError(f"API_KEYS entries must be key:role with role in {ROLES}")
         return value
 
+    @cached_property
     def key_roles(self) -> dict[str, str]:
-        """API key -> role."""
+        """API key -> role (parsed once: every request looks its key up here)."""
         pairs = (p.strip().partition(":") for p in self.api_keys.split(",") if p.strip())
         return {key: role for key, _, role in pairs}
 

@@ -10,7 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from ..deps import OperatorAccess, ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
+from ..deps import IntakeDep, OperatorAccess, ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
 from ..schemas import CardBatch, CardIn, Diagnosis, JobAccepted
 from ..services import card_detail, card_history, card_plot, diagnose_batch, start_production
 
@@ -35,7 +35,7 @@ CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 # Single cards go through the app's micro-batcher (service/batching.py): concurrent posts are
 # diagnosed together, which is what makes the intake fast.
 @router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
-async def post_card(well_id: WellId, request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess,
+async def post_card(well_id: WellId, request: Request, intake: IntakeDep, _: ScadaAccess,
                     quantify: Annotated[bool, Query(description="also start the production inversion")] = False
                     ) -> Response:
     """Diagnose one measured card with the well's model (the fleet model until it has one) and
@@ -43,10 +43,10 @@ async def post_card(well_id: WellId, request: Request, redis: RedisDep, settings
     ``?quantify=true`` also enqueues the production-rate inversion and returns its job id."""
     started = time.perf_counter()
     card = parse_body(CardIn, await request.body())
-    result = await request.app.state.batcher.submit((well_id, card, started, datetime.now(timezone.utc)))
+    result = await intake.batcher.submit((well_id, card, started, datetime.now(timezone.utc)))
     if quantify:
-        result["production_job_id"] = start_production(redis, settings, well_id, result["card_id"],
-                                                       request.app.state.metrics)
+        result["production_job_id"] = start_production(intake.redis, intake.settings, well_id, result["card_id"],
+                                                       intake.metrics)
     return Response(orjson.dumps(result), media_type="application/json")
 
 
@@ -60,19 +60,19 @@ def post_production(well_id: WellId, card_id: CardId, request: Request, redis: R
 
 
 @router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))
-async def post_batch(request: Request, redis: RedisDep, settings: SettingsDep, _: ScadaAccess) -> Response:
+async def post_batch(request: Request, intake: IntakeDep, _: ScadaAccess) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
     batch = parse_body(CardBatch, await request.body())
-    result = await run_in_threadpool(diagnose_batch, redis, request.app.state.registry, settings, batch.cards)
+    result = await run_in_threadpool(diagnose_batch, intake.redis, intake.registry, intake.settings, batch.cards)
     return Response(orjson.dumps(result), media_type="application/json")
 
 
 @router.post("/v1/diagnose", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
-async def post_diagnose(request: Request, _: ScadaAccess) -> Response:
+async def post_diagnose(request: Request, intake: IntakeDep, _: ScadaAccess) -> Response:
     """A card of no registered well: the fleet model's answer (shape only). Not stored."""
     started = time.perf_counter()
     card = parse_body(CardIn, await request.body())
-    result = await request.app.state.batcher.submit((None, card, started, datetime.now(timezone.utc)))
+    result = await intake.batcher.submit((None, card, started, datetime.now(timezone.utc)))
     return Response(orjson.dumps(result), media_type="application/json")
 
 

@@ -10,8 +10,8 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/healthz")
-def healthz() -> dict:
-    """The process is up."""
+async def healthz() -> dict:
+    """The process is up (answered on the event loop: a liveness probe needs no thread)."""
     return {"status": "ok"}
 
 
