@@ -133,34 +133,36 @@ def pump_displacement(well: Well, plunger_stroke):
     return 1440.0 * well.strokes_per_minute * well.pump.plunger_area * plunger_stroke
 
 
-def card_analyses(positions: np.ndarray, loads: np.ndarray, well: Well, with_downhole_card: bool = False) -> list[dict]:
-    """The card quantities a diagnosis answer carries (SI, unit-suffixed keys), for cards
-    (B, n) at equal time steps over one stroke; the downhole card itself on request."""
+def card_analyses(positions: np.ndarray, loads: np.ndarray, well: Well) -> dict[str, np.ndarray]:
+    """The card quantities a diagnosis answer carries, for cards (B, n) at equal time steps over
+    one stroke: one array (B,) per quantity, keyed in SI with the unit as suffix."""
+    return _analyses(positions, loads, well)[0]
+
+
+def _analyses(positions, loads, well: Well) -> tuple[dict[str, np.ndarray], DownholeCard]:
+    positions, loads = np.atleast_2d(positions), np.atleast_2d(loads)
+    rows = loads.shape[0]
     f_smax, f_smin = static_load_lines(well)
-    pump = downhole_card(np.atleast_2d(positions), np.atleast_2d(loads), well)
+    pump = downhole_card(positions, loads, well)
     fill = pump_fillage(pump.position, pump.load)
-    theoretical = pump_displacement(well, well.stroke_length)
-    loads = np.atleast_2d(loads)
-    out = []
-    for i in range(loads.shape[0]):
-        values = {
-            "static_load_max_n": f_smax,
-            "static_load_min_n": f_smin,
-            "polished_rod_load_max_n": float(loads[i].max()),
-            "polished_rod_load_min_n": float(loads[i].min()),
-            "gross_plunger_stroke_m": float(pump.gross_stroke[i]),
-            "effective_plunger_stroke_m": float(fill[i] * pump.gross_stroke[i]),
-            "pump_fillage": float(fill[i]),
-            "theoretical_displacement_m3_per_day": theoretical,
-            "liquid_rate_estimate_m3_per_day": float(pump_displacement(well, fill[i] * pump.gross_stroke[i])),
-        }
-        if with_downhole_card:
-            values["downhole_card"] = {"position_m": np.round(pump.position[i], 4).tolist(),
-                                       "load_n": np.round(pump.load[i], 1).tolist()}
-        out.append(values)
-    return out
+    effective = fill * pump.gross_stroke
+    return {
+        "static_load_max_n": np.full(rows, f_smax),
+        "static_load_min_n": np.full(rows, f_smin),
+        "polished_rod_load_max_n": loads.max(axis=1),
+        "polished_rod_load_min_n": loads.min(axis=1),
+        "gross_plunger_stroke_m": pump.gross_stroke,
+        "effective_plunger_stroke_m": effective,
+        "pump_fillage": fill,
+        "theoretical_displacement_m3_per_day": np.full(rows, pump_displacement(well, well.stroke_length)),
+        "liquid_rate_estimate_m3_per_day": pump_displacement(well, effective),
+    }, pump
 
 
 def card_analysis(position: np.ndarray, load: np.ndarray, well: Well) -> dict:
-    """:func:`card_analyses` of one card, with its downhole card."""
-    return card_analyses(position, load, well, with_downhole_card=True)[0]
+    """:func:`card_analyses` of one card (n,) as plain numbers, with its downhole card."""
+    columns, pump = _analyses(position, load, well)
+    values = {k: float(v[0]) for k, v in columns.items()}
+    values["downhole_card"] = {"position_m": np.round(pump.position[0], 4).tolist(),
+                               "load_n": np.round(pump.load[0], 1).tolist()}
+    return values

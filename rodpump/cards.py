@@ -157,17 +157,23 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
         span_f = cards.segment_max(load) - cards.segment_min(load)
         largest_x = cards.segment_max(np.abs(position))
         largest_f = cards.segment_max(np.abs(load))
-        for k, i in enumerate(sized):
+        constant_x = span_x <= 1e-6 * np.maximum(1.0, largest_x)
+        constant_f = span_f <= 0
+        absurd = largest_f > MAX_LOAD
+        timed = np.array([t is not None for t in cards.time])
+        # the checks of the cards that fail one (or have sample times), in order
+        for k in np.flatnonzero(bad_position | bad_load | constant_x | constant_f | absurd | timed):
+            i = sized[k]
             x, f, t = cards.card(k)
             if bad_position[k]:
                 errors[i] = CardError(f"position[{np.flatnonzero(~np.isfinite(x))[0]}]", "is not a finite number")
             elif bad_load[k]:
                 errors[i] = CardError(f"load[{np.flatnonzero(~np.isfinite(f))[0]}]", "is not a finite number")
-            elif span_x[k] <= 1e-6 * max(1.0, largest_x[k]):
+            elif constant_x[k]:
                 errors[i] = CardError("position", "is constant: the polished rod does not move")
-            elif span_f[k] <= 0:
+            elif constant_f[k]:
                 errors[i] = CardError("load", "is constant")
-            elif largest_f[k] > MAX_LOAD:
+            elif absurd[k]:
                 errors[i] = CardError("load", f"exceeds {MAX_LOAD / 1e3:.0f} kN: check the load unit")
             elif t is not None:
                 errors[i] = _time_error(t)

@@ -57,32 +57,35 @@ def fourier_descriptors(x: np.ndarray, y: np.ndarray, harmonics: int = HARMONICS
     return np.abs(Z[:, ks]) / first
 
 
-_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
-_GAUSS_T = 0.5 * (_GAUSS_NODES + 1)  # on [0, 1]
-_GAUSS_W = 0.5 * _GAUSS_WEIGHTS
-
-
-def _polygon_moments(x: np.ndarray, y: np.ndarray, orders) -> dict[tuple[int, int], np.ndarray]:
-    """Raw area moments m_pq of closed polygons (B, n) by Green's theorem,
-    m_pq = 1/(p+1) closed-integral x^(p+1) y^q dy, with 8-point Gauss-Legendre per edge (exact for
-    these low-order polynomials along straight edges)."""
+def _polygon_moments(x: np.ndarray, y: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
+    """Raw area moments m_pq (p + q <= 3) of closed polygons (B, n) in closed form, summed over
+    the edges from (x0, y0) to (x1, y1) with a = x0 y1 - x1 y0 (Green's theorem on straight
+    edges; Steger 1996, "On the calculation of arbitrary moments of polygons"). Positive area for
+    a counter-clockwise polygon."""
+    x0, y0 = x, y
     x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-    xs = x[..., None] + (x1 - x)[..., None] * _GAUSS_T
-    ys = y[..., None] + (y1 - y)[..., None] * _GAUSS_T
-    weight = (y1 - y)[..., None] * _GAUSS_W
-    x_power = {1: xs}
-    y_power = {0: 1.0, 1: ys}
-    for k in range(2, 5):
-        x_power[k] = x_power[k - 1] * xs
-    for k in range(2, 4):
-        y_power[k] = y_power[k - 1] * ys
-    return {(p, q): np.sum(x_power[p + 1] * y_power[q] * weight, axis=(1, 2)) / (p + 1) for p, q in orders}
+    a = x0 * y1 - x1 * y0
+    xx, yy, xy = x0 * x1, y0 * y1, x0 * y1 + x1 * y0
+    x0s, x1s, y0s, y1s = x0 * x0, x1 * x1, y0 * y0, y1 * y1
+    terms = {
+        (0, 0): (a, 2),
+        (1, 0): (a * (x0 + x1), 6),
+        (0, 1): (a * (y0 + y1), 6),
+        (2, 0): (a * (x0s + xx + x1s), 12),
+        (1, 1): (a * (2 * (x0 * y0 + x1 * y1) + xy), 24),
+        (0, 2): (a * (y0s + yy + y1s), 12),
+        (3, 0): (a * (x0 + x1) * (x0s + x1s), 20),
+        (2, 1): (a * (x0s * (3 * y0 + y1) + 2 * xx * (y0 + y1) + x1s * (y0 + 3 * y1)), 60),
+        (1, 2): (a * (y0s * (3 * x0 + x1) + 2 * yy * (x0 + x1) + y1s * (x0 + 3 * x1)), 60),
+        (0, 3): (a * (y0 + y1) * (y0s + y1s), 20),
+    }
+    return {order: value.sum(axis=1) / divisor for order, (value, divisor) in terms.items()}
 
 
 def curve_moments(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Hu's seven moment invariants of the card's enclosed region (centred, scale-normalised),
     as sign(h) log10(|h|) (Hu 1962); thin cards (bars) are kept apart by their tiny area."""
-    raw = _polygon_moments(x, y, [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)])
+    raw = _polygon_moments(x, y)
     sign = np.where(raw[(0, 0)] < 0, -1.0, 1.0)  # orientation-independent
     m = {order: sign * value for order, value in raw.items()}
     area = np.maximum(m[(0, 0)], 1e-9)
@@ -159,13 +162,10 @@ def roughness(y: np.ndarray, cutoffs: tuple[int, ...] = ROUGHNESS_HARMONICS) -> 
     cutoff: burrs from sand impulses and bumps stand out of the smooth stress-wave ripple; the
     higher cutoff lies above the damped rod modes of a fast-running string."""
     spectrum = np.fft.rfft(y, axis=1)
-    out = []
-    for harmonics in cutoffs:
-        kept = spectrum.copy()
-        kept[:, harmonics + 1 :] = 0
-        residual = y - np.fft.irfft(kept, n=y.shape[1], axis=1)
-        out += [np.sqrt(np.mean(residual**2, axis=1)), np.max(np.abs(residual), axis=1)]
-    return np.stack(out, axis=1)
+    kept = np.arange(spectrum.shape[1]) <= np.asarray(cutoffs)[:, None, None]  # (cutoffs, 1, harmonics)
+    residual = y - np.fft.irfft(spectrum * kept, n=y.shape[1], axis=-1)  # (cutoffs, B, n)
+    rms, peak = np.sqrt(np.mean(residual**2, axis=-1)), np.max(np.abs(residual), axis=-1)
+    return np.stack([rms, peak], axis=1).reshape(2 * len(cutoffs), -1).T
 
 
 def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:

@@ -35,7 +35,9 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     by_well: dict[str, dict[str, float]] = {}
     with redis.pipeline(transaction=False) as pipe:
         for r in records:
-            pipe.set(card_key(r["well_id"], r["card_id"]), orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY), nx=True)
+            # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
+            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]),
+                                 orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY), "NX")
             by_well.setdefault(r["well_id"], {})[r["card_id"]] = r["measured_at_epoch"]
         for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place
             pipe.zadd(index_key(well_id), scores, nx=True)

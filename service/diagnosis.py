@@ -80,31 +80,39 @@ def analyses(cards: CheckedCards, well) -> list[dict | None]:
     (the downhole card itself is in the card's detail view, not in each answer)."""
     if well is None:
         return [None] * len(cards)
-    return [{k: round(v, 4) for k, v in values.items()} for values in card_analyses(cards.position, cards.load, well)]
+    columns = {k: np.round(v, 4).tolist() for k, v in card_analyses(cards.position, cards.load, well).items()}
+    return [dict(zip(columns, row)) for row in zip(*columns.values())]
 
 
-def record(cards: CheckedCards, k: int, well_id: str | None, model: LoadedModel, result, started: float,
-           received: datetime, analysis: dict | None = None) -> dict:
-    """The stored diagnosis of card ``k`` of ``cards``, with the card as measured (SI)."""
-    condition_id, probabilities = result
-    position, load, times = cards.measured.card(k)
-    measured_at = cards.measured_at[k]
-    return {
-        "card_id": cards.card_ids[k],
-        "well_id": well_id,
-        "condition": condition_id,
-        "condition_name": condition(condition_id).name,
-        "probabilities": probabilities,
-        "model": model.label,
-        "feature_set": model.meta["feature_set"],
-        "quality": cards.quality[k],
-        "analysis": analysis,
-        "measured_at": measured_at.isoformat().replace("+00:00", "Z"),
-        "measured_at_epoch": measured_at.timestamp(),
-        "received_at": received.isoformat().replace("+00:00", "Z"),
-        "latency_ms": round(1e3 * (time.perf_counter() - started), 3),
-        "card": {"position_m": np.round(position, 5), "load_n": np.round(load, 2), "time_s": times},
-    }
+def records(cards: CheckedCards, well_id: str | None, model: LoadedModel, results: list, analyses: list,
+            started: float, received: datetime) -> list[dict]:
+    """The stored diagnoses of ``cards``, each with its card as measured (SI)."""
+    position = np.round(cards.measured.position, 5)
+    load = np.round(cards.measured.load, 2)
+    starts, lengths = cards.measured.starts, cards.measured.lengths
+    received_at = received.isoformat().replace("+00:00", "Z")
+    latency_ms = round(1e3 * (time.perf_counter() - started), 3)
+    out = []
+    for k, ((condition_id, probabilities), analysis) in enumerate(zip(results, analyses)):
+        span = slice(starts[k], starts[k] + lengths[k])
+        measured_at = cards.measured_at[k]
+        out.append({
+            "card_id": cards.card_ids[k],
+            "well_id": well_id,
+            "condition": condition_id,
+            "condition_name": condition(condition_id).name,
+            "probabilities": probabilities,
+            "model": model.label,
+            "feature_set": model.meta["feature_set"],
+            "quality": cards.quality[k],
+            "analysis": analysis,
+            "measured_at": measured_at.isoformat().replace("+00:00", "Z"),
+            "measured_at_epoch": measured_at.timestamp(),
+            "received_at": received_at,
+            "latency_ms": latency_ms,
+            "card": {"position_m": position[span], "load_n": load[span], "time_s": cards.measured.time[k]},
+        })
+    return out
 
 
 def public(record: dict, stored: bool) -> dict:

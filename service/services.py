@@ -196,8 +196,7 @@ def _diagnose_group(redis, registry, settings, well_id, well, cards, started, re
         model = registry.fleet() if well_id is None else registry.for_well(well_id)
         classified = diagnosis.classify(model, checked)
         quantities = diagnosis.analyses(checked, well)
-        records = [diagnosis.record(checked, k, well_id, model, r, started, received, a)
-                   for k, (r, a) in enumerate(zip(classified, quantities))]
+        records = diagnosis.records(checked, well_id, model, classified, quantities, started, received)
         created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
         for i, rec, new in zip(todo, records, created):
             if new:

@@ -3,7 +3,8 @@ import pytest
 
 from rodpump.conditions import fault_parameters
 from rodpump.cards import direct_normalise
-from rodpump.features import HARMONICS, FEATURE_SETS, card_features, fourier_descriptors, load_line_shares
+from rodpump.features import (HARMONICS, FEATURE_SETS, _polygon_moments, card_features, fourier_descriptors,
+                              load_line_shares)
 from rodpump.solver import simulate
 from tests.conftest import load_example
 
@@ -54,3 +55,17 @@ def test_unknown_set_and_missing_well_loads():
         card_features("wavelets", X[None], F[None])
     with pytest.raises(ValueError, match="static_load_min"):
         card_features("ifd", X[None], F[None])
+
+
+def test_polygon_moments_of_a_rectangle():
+    # [0, a] x [0, b] traced counter-clockwise, with points along the edges
+    a, b = 2.0, 3.0
+    t = np.linspace(0, 1, 25, endpoint=False)
+    x = np.concatenate([a * t, np.full(25, a), a * (1 - t), np.zeros(25)])[None]
+    y = np.concatenate([np.zeros(25), b * t, np.full(25, b), b * (1 - t)])[None]
+    m = _polygon_moments(x, y)
+    exact = {(0, 0): a * b, (1, 0): a**2 * b / 2, (0, 1): a * b**2 / 2, (2, 0): a**3 * b / 3, (1, 1): a**2 * b**2 / 4,
+             (0, 2): a * b**3 / 3, (3, 0): a**4 * b / 4, (2, 1): a**3 * b**2 / 6, (1, 2): a**2 * b**3 / 6,
+             (0, 3): a * b**4 / 4}
+    for order, value in exact.items():
+        assert m[order][0] == pytest.approx(value, rel=1e-12), order
