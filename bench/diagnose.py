@@ -4,7 +4,9 @@ a load generator in this process on the other core, 200-point cards posted at co
 same concurrency as the baseline; then POST /v1/cards:batch of 1,000 cards, three times.
 The card load and the baseline alternate ``--repeats`` times; the figures are medians over the
 repeats (each repeat's ratio is against the baseline measured right after it). The baseline's
-own p99 shows the machine's scheduling stalls, which no request can avoid.
+own p99 shows the machine's scheduling stalls, which no request can avoid. ``repost_per_second``
+is the rate of re-posted card ids, answered from the store without a diagnosis: the intake's
+own floor (HTTP, body parsing, batcher, Redis).
 Prints one JSON object as its last line.
 
     .venv/bin/python bench/diagnose.py [--seconds 12] [--repeats 3]
@@ -113,6 +115,13 @@ def main() -> None:
                 baseline, _ = asyncio.run(load(host, int(port), healthz, min(args.seconds, 10.0)))
                 runs.append(summary(latencies, args.seconds, errors) | {
                     "baseline": summary(baseline, min(args.seconds, 10.0), 0)})
+            # the intake without the diagnosis: re-posts of stored card ids (a SCADA retry) are
+            # answered from the store, through the same routes, batcher and Redis round trips
+            stored = [dict(c, card_id=f"repost-{i}") for i, c in enumerate(card_bodies)]
+            for body in stored:
+                http.post(f"/v1/wells/{WELL_ID}/cards", json=body).raise_for_status()
+            reposts = [request_bytes("POST", f"/v1/wells/{WELL_ID}/cards", c, host) for c in stored]
+            repost_latencies, _ = asyncio.run(load(host, int(port), reposts, min(args.seconds, 10.0)))
             batch = {"cards": [{"well_id": WELL_ID, **card_bodies[i % len(card_bodies)]} for i in range(1000)]}
             batch_times = []
             for _ in range(3):
@@ -132,6 +141,7 @@ def main() -> None:
         "ratio_to_baseline": round(statistics.median(r["per_second"] / r["baseline"]["per_second"] for r in runs), 3),
         "batch_1000_seconds": round(statistics.median(batch_times), 3),
         "baseline_p99_ms": median("p99_ms", baseline=True),
+        "repost_per_second": summary(repost_latencies, min(args.seconds, 10.0), 0)["per_second"],
         "runs": [{k: r[k] for k in ("per_second", "p50_ms", "p90_ms", "p99_ms", "max_ms")}
                  | {"baseline_per_second": r["baseline"]["per_second"], "baseline_p99_ms": r["baseline"]["p99_ms"]}
                  for r in runs],
