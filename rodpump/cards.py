@@ -24,6 +24,13 @@ def card_area(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     return 0.5 * np.sum(y * x1 - x * y1, axis=-1)
 
 
+def step_length(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Length of steps (dx, dy) in the card's plane [units of dx, dy]: sqrt(dx^2 + dy^2).
+    np.hypot's guard against overflow is needless at card scales and costs five times as much,
+    which shows on the intake's hot path."""
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def upstroke_mask(position: np.ndarray) -> np.ndarray:
     """True for the samples of a card (starting at bottom dead centre) before the top dead centre."""
     position = np.asarray(position, dtype=float)
@@ -289,10 +296,10 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> 
     low_x, low_f = cards.segment_min(x), cards.segment_min(f)
     span_x, span_f = cards.segment_max(x) - low_x, cards.segment_max(f) - low_f
     # a closed card's last point is about one step from its first (mean step of the unit square)
-    steps = np.hypot(np.diff(x, append=x[-1:]) / np.repeat(span_x, n), np.diff(f, append=f[-1:]) / np.repeat(span_f, n))
+    steps = step_length(np.diff(x, append=x[-1:]) / np.repeat(span_x, n), np.diff(f, append=f[-1:]) / np.repeat(span_f, n))
     steps[last] = 0.0  # the step from one card to the next
     step = np.add.reduceat(steps, starts) / (n - 1)
-    gap = np.hypot((x[last] - x[starts]) / span_x, (f[last] - f[starts]) / span_f)
+    gap = step_length((x[last] - x[starts]) / span_x, (f[last] - f[starts]) / span_f)
     flags = {
         "few_points": n < 100,
         "not_closed": gap > np.maximum(5 * step, 0.05),

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cards import direct_normalise, relative_normalise
+from .cards import direct_normalise, relative_normalise, step_length
 
 FEATURE_VERSION = "2"  # 2: roughness above 45 harmonics as well
 FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
@@ -37,7 +37,7 @@ def arc_length_resample(x: np.ndarray, y: np.ndarray, points: int = ARC_POINTS) 
     rows = x.shape[0]
     xc = np.concatenate([x, x[:, :1]], axis=1)
     yc = np.concatenate([y, y[:, :1]], axis=1)
-    s = np.concatenate([np.zeros((rows, 1)), np.cumsum(np.hypot(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
+    s = np.concatenate([np.zeros((rows, 1)), np.cumsum(step_length(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
     # all curves in one interpolation: arc length as a share of each curve's length, curve i
     # shifted by 2i so that the curves never overlap
     shift = 2.0 * np.arange(rows)[:, None]
@@ -63,7 +63,7 @@ def _polygon_moments(x: np.ndarray, y: np.ndarray) -> dict[tuple[int, int], np.n
     edges; Steger 1996, "On the calculation of arbitrary moments of polygons"). Positive area for
     a counter-clockwise polygon."""
     x0, y0 = x, y
-    x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    x1, y1 = np.concatenate([x[:, 1:], x[:, :1]], axis=1), np.concatenate([y[:, 1:], y[:, :1]], axis=1)
     a = x0 * y1 - x1 * y0
     xx, yy, xy = x0 * x1, y0 * y1, x0 * y1 + x1 * y0
     x0s, x1s, y0s, y1s = x0 * x0, x1 * x1, y0 * y0, y1 * y1
@@ -148,7 +148,7 @@ def load_line_shares(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     0.25."""
     xc = np.concatenate([x, x[:, :1]], axis=1)
     yc = np.concatenate([y, y[:, :1]], axis=1)
-    seg = np.hypot(np.diff(xc), np.diff(yc))
+    seg = step_length(np.diff(xc), np.diff(yc))
     mid = 0.5 * (yc[:, 1:] + yc[:, :-1])
     total = np.maximum(seg.sum(axis=1), 1e-12)
     return np.stack([np.sum(seg * (mid > 0.5), axis=1) / total, np.sum(seg * (mid > 0.25), axis=1) / total], axis=1)
@@ -186,7 +186,7 @@ def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
 def _position_terms(y_relative: np.ndarray) -> np.ndarray:
     """Where the relatively normalised card sits (the DC term of its descriptors): mean, spread
     and range of the relative load."""
-    return np.stack([y_relative.mean(axis=1), y_relative.std(axis=1), np.ptp(y_relative, axis=1)], axis=1)
+    return np.stack([y_relative.mean(axis=1), y_relative.std(axis=1), y_relative.max(axis=1) - y_relative.min(axis=1)], axis=1)
 
 
 _SHAPE = {"fd": fourier_descriptors, "cm": curve_moments, "fcc": freeman_chain_code}
