@@ -94,3 +94,11 @@ def test_openapi_references_resolve(http):
     for name in set(re.findall(r'"#/components/schemas/([^"]+)"', text)):
         assert name in spec["components"]["schemas"], name
     assert spec["paths"]["/v1/wells/{well_id}/cards"]["post"]["requestBody"]
+
+
+def test_openapi_declares_the_api_key_schemes(http):
+    spec = http.get("/openapi.json").json()
+    schemes = spec["components"]["securitySchemes"]
+    assert schemes["ApiKey"] == {"type": "apiKey", "in": "header", "name": "X-API-Key"}
+    assert schemes["Bearer"]["scheme"] == "bearer"
+    assert {"ApiKey": []} in spec["security"]
