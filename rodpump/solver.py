@@ -147,35 +147,22 @@ def _sand_force_table(amplitude, count, seed, fluid_load, steps):
     return table
 
 
-def simulate(
-    well: Well,
-    faults: FaultParameters,
-    perturbation: Perturbation | None = None,
-    *,
-    nodes: int = 16,
-    points: int = 200,
-    min_strokes: int = 2,
-    max_strokes: int = 8,
-    tolerance: float = 0.005,
-    surface_trace: np.ndarray | None = None,
-    track_energy: bool = False,
-    on_stroke: Callable[[int, int], None] | None = None,
-) -> SimulationResult:
-    """Simulate one card per entry of ``faults`` for ``well`` to periodic steady state.
+@dataclass(frozen=True)
+class _OperatingPoint:
+    """Each card's operating point (B,): ``period`` [s], ``stroke`` [m], ``fluid_density``
+    [kg/m3], ``pump_depth`` [m], pump ``intake_pressure`` and ``discharge_pressure`` [Pa],
+    ``fluid_load`` [N]."""
 
-    ``perturbation`` gives each card its own operating point (default: the well as is).
-    ``nodes`` [-] target number of rod segments; ``points`` [-] samples per returned card;
-    strokes run until the load curve changes by less than ``tolerance`` times the buoyant rod
-    weight between consecutive strokes (at least ``min_strokes``, at most ``max_strokes``).
-    ``surface_trace`` [m]: a measured polished-rod position trace over one stroke at equal time
-    steps, used instead of the unit's kinematics (scaled by the stroke perturbation).
-    ``on_stroke(done, most)`` is called after each stroke (progress reporting).
-    """
-    B = faults.size
-    pert = perturbation if perturbation is not None else Perturbation.none(B)
-    f = faults
+    period: np.ndarray
+    stroke: np.ndarray
+    fluid_density: np.ndarray
+    pump_depth: np.ndarray
+    intake_pressure: np.ndarray
+    discharge_pressure: np.ndarray
+    fluid_load: np.ndarray
 
-    # ---- per-card operating point -------------------------------------------------------
+
+def _operating_point(well: Well, f: FaultParameters, pert: Perturbation) -> _OperatingPoint:
     period = well.period / pert.speed  # [s]
     stroke = well.stroke_length * pert.stroke  # [m]
     rho_f = well.fluid.density * pert.fluid_density  # [kg/m3]
@@ -197,7 +184,34 @@ def simulate(
     p_d = p_d_full - f.tubing_leak_share * np.clip(lift_lost, 0.0, None)
     p_d = np.maximum(p_d, p_s)
 
-    # ---- grid -------------------------------------------------------------------------
+    return _OperatingPoint(period, stroke, rho_f, depth, p_s, p_d, fluid_load)
+
+
+@dataclass(frozen=True)
+class _RodGrid:
+    """The lumped-mass grid of a batch: ``nodes`` segments (M), ``steps`` time steps per stroke,
+    per card ``dt`` [s]; per segment (M, B) ``k_seg`` [N/m]; per node (M + 1, B) ``node_mass``
+    [kg], ``node_weight`` [N] buoyant, ``node_damping`` [1/s], and the update coefficients of
+    the central-difference scheme ``D1`` [-], ``D2`` [s2/kg], ``G = D2 node_weight`` [m];
+    ``buoyant_weight`` [N] of the whole string (B,), ``parted`` (B,) bool."""
+
+    nodes: int
+    steps: int
+    dt: np.ndarray
+    k_seg: np.ndarray
+    node_mass: np.ndarray
+    node_weight: np.ndarray
+    node_damping: np.ndarray
+    D1: np.ndarray
+    D2: np.ndarray
+    G: np.ndarray
+    buoyant_weight: np.ndarray
+    parted: np.ndarray
+
+
+def _rod_grid(well: Well, f: FaultParameters, pert: Perturbation, op: _OperatingPoint, nodes: int) -> _RodGrid:
+    B = f.size
+    period, rho_f, depth = op.period, op.fluid_density, op.pump_depth
     n_taper = taper_nodes(well, nodes)
     M = int(n_taper.sum())
     seg_taper = np.repeat(np.arange(len(well.rods)), n_taper)
@@ -244,7 +258,16 @@ def simulate(
     G = D2 * node_weight
     full_weight = np.sum((rho - rho_f[None, :]) * area * GRAVITY * dx, axis=0)
 
-    # ---- surface motion, one stroke (u0 = -position, downward coordinate) -------------------
+    return _RodGrid(M, steps, dt, k_seg, node_mass, node_weight, node_c, D1, D2, G, full_weight, parted)
+
+
+def _surface_motion(well: Well, grid: _RodGrid, stroke: np.ndarray, surface_trace: np.ndarray | None):
+    """One stroke of polished-rod motion at the grid's time steps (seed Eq. 4): ``position``
+    [m] (steps + 2, B) above the bottom of the stroke, ``u0 = -position`` [m] (x downward), the
+    polished rod's central velocity [m/s] (steps + 1, B), and the load correction [N] that turns
+    the top segment's tension into the polished-rod load (the top node's weight, inertia and
+    damping)."""
+    steps, dt = grid.steps, grid.dt
     tau = np.arange(steps + 2) / steps
     if surface_trace is not None:
         trace = measured_position(tau, surface_trace)
@@ -258,20 +281,56 @@ def simulate(
     u0_kp1 = u0[1 : steps + 2]
     accel0 = (u0_kp1 - 2 * u0_k + u0_km1) / dt**2
     vel0 = (u0_kp1 - u0_km1) / (2 * dt)
-    load_correction = node_weight[0] - node_mass[0] * (accel0 + node_c[0] * vel0)  # (steps+1, B)
+    load_correction = grid.node_weight[0] - grid.node_mass[0] * (accel0 + grid.node_damping[0] * vel0)
+    return position_steps, u0, vel0, load_correction
 
-    # ---- static hanging state at bottom dead centre, pump load zero (seed Eq. 10) ---------
-    below = np.cumsum(node_weight[::-1], axis=0)[::-1]  # weight of node i and below
+
+def _hanging_state(grid: _RodGrid, top: np.ndarray) -> np.ndarray:
+    """Node displacements [m] (M + 1, B) of the string hanging statically from the polished rod
+    at ``top`` [m] with no pump load (bottom dead centre, seed Eq. 10)."""
+    below = np.cumsum(grid.node_weight[::-1], axis=0)[::-1]  # weight of node i and below
     seg_tension = below[1:]  # tension in segment j carries nodes j+1..M
     with np.errstate(invalid="ignore", divide="ignore"):
-        stretch = np.where(k_seg > 0, seg_tension / k_seg, 0.0)
-    u = np.zeros((M + 1, B))
+        stretch = np.where(grid.k_seg > 0, seg_tension / grid.k_seg, 0.0)
+    u = np.zeros_like(grid.node_weight)
     u[1:] = np.cumsum(stretch, axis=0)
-    u[0] = u0[0]
-    u[1:] += u0[0]
-    w = np.zeros((M + 1, B))  # u^n - u^{n-1}
+    u[0] = top
+    u[1:] += top
+    return u
 
-    # ---- pump state -------------------------------------------------------------------
+
+def _valve_events(pressure: np.ndarray, p_d: np.ndarray, p_s: np.ndarray, position: np.ndarray) -> dict:
+    """Polished-rod position [m] (B,) at the first opening and closing of each valve over the
+    stroke, from the chamber ``pressure`` [Pa] (steps, B) against its bounds (NaN if never)."""
+    state = np.where(pressure >= p_d, 2, np.where(pressure <= p_s, 1, 0))  # 2 TV open, 1 SV open
+    prev_state = np.roll(state, 1, axis=0)
+    columns = np.arange(state.shape[1])
+    events = {}
+    for name, code, opening in (("sv_open", 1, True), ("sv_close", 1, False), ("tv_open", 2, True), ("tv_close", 2, False)):
+        mask = (state == code) & (prev_state != code) if opening else (state != code) & (prev_state == code)
+        first = np.argmax(mask, axis=0)
+        events[name] = np.where(mask.any(axis=0), position[first, columns], np.nan)
+    return events
+
+
+def _energy_per_stroke(position, load, plunger, pump_load, damping) -> dict[str, np.ndarray]:
+    """Work per stroke [J] (B,): at the polished rod (the card's area, from ``position`` [m]
+    (steps + 1, B) and ``load`` [N] (steps, B)), at the pump (``plunger`` [m] (steps + 1, B),
+    ``pump_load`` [N] (steps, B)), and ``damping`` [J] as accumulated (trapezoidal rule)."""
+    load_closed = np.vstack([load, load[:1]])
+    polished_rod = np.sum(0.5 * (load_closed[1:] + load_closed[:-1]) * np.diff(position, axis=0), axis=0)
+    pump_closed = np.vstack([pump_load[-1:], pump_load])
+    pump = np.sum(0.5 * (pump_closed[1:] + pump_closed[:-1]) * np.diff(plunger, axis=0), axis=0)
+    return {"polished_rod": polished_rod, "pump": pump, "damping": damping}
+
+
+def _pump_chamber(well: Well, f: FaultParameters, op: _OperatingPoint, dt: np.ndarray):
+    """The pump chamber of each card and its state at bottom dead centre: the chamber relations
+    (:class:`_Chamber`), pressure [Pa], free gas and liquid volumes [m3] (seed Eq. 10), all (B,)."""
+    B = f.size
+    period, stroke, depth = op.period, op.stroke, op.pump_depth
+    p_s, p_d = op.intake_pressure, op.discharge_pressure
+    A_p = well.pump.plunger_area
     kappa = POLYTROPIC_EXPONENT
     K_liquid = well.fluid.bulk_modulus
     swept = A_p * stroke
@@ -304,11 +363,59 @@ def simulate(
         zeta_t=zeta_t, zeta_s=zeta_s, zeta_out=OUT_OF_BARREL_LEAK * leak_scale,
         plunger_length=well.pump.plunger_length, dt=dt,
     )
+    return chamber, p, Vg, VL
+
+
+def simulate(
+    well: Well,
+    faults: FaultParameters,
+    perturbation: Perturbation | None = None,
+    *,
+    nodes: int = 16,
+    points: int = 200,
+    min_strokes: int = 2,
+    max_strokes: int = 8,
+    tolerance: float = 0.005,
+    surface_trace: np.ndarray | None = None,
+    track_energy: bool = False,
+    on_stroke: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Simulate one card per entry of ``faults`` for ``well`` to periodic steady state.
+
+    ``perturbation`` gives each card its own operating point (default: the well as is).
+    ``nodes`` [-] target number of rod segments; ``points`` [-] samples per returned card;
+    strokes run until the load curve changes by less than ``tolerance`` times the buoyant rod
+    weight between consecutive strokes (at least ``min_strokes``, at most ``max_strokes``).
+    ``surface_trace`` [m]: a measured polished-rod position trace over one stroke at equal time
+    steps, used instead of the unit's kinematics (scaled by the stroke perturbation).
+    ``on_stroke(done, most)`` is called after each stroke (progress reporting).
+    """
+    B = faults.size
+    pert = perturbation if perturbation is not None else Perturbation.none(B)
+    f = faults
+
+    op = _operating_point(well, f, pert)
+    period, stroke, p_s, p_d, fluid_load = (
+        op.period, op.stroke, op.intake_pressure, op.discharge_pressure, op.fluid_load)
+    A_p = well.pump.plunger_area
+
+    grid = _rod_grid(well, f, pert, op, nodes)
+    M, steps, dt, k_seg = grid.nodes, grid.steps, grid.dt, grid.k_seg
+    node_mass, node_c, D1, D2, G = grid.node_mass, grid.node_damping, grid.D1, grid.D2, grid.G
+    full_weight, parted = grid.buoyant_weight, grid.parted
+
+    position_steps, u0, vel0, load_correction = _surface_motion(well, grid, stroke, surface_trace)
+    u = _hanging_state(grid, u0[0])
+    w = np.zeros((M + 1, B))  # u^n - u^{n-1}
+
+    # ---- pump state -------------------------------------------------------------------
+    chamber, p, Vg, VL = _pump_chamber(well, f, op, dt)
+    phi, zeta_t, zeta_s = chamber.gas_fraction, chamber.zeta_t, chamber.zeta_s
     has_gas = bool(np.any(phi > 0) or np.any(Vg > 0))
     unanchored = not well.tubing.anchored
     # Liquid-only chamber compliance (V_d + A_p z) / K + tubing, as c0 + c1 z.
-    liquid_c0 = clearance_volume / K_liquid + tubing_compliance
-    liquid_c1 = A_p / K_liquid
+    liquid_c0 = chamber.clearance_volume / chamber.bulk_modulus + chamber.tubing_compliance
+    liquid_c1 = A_p / chamber.bulk_modulus
     has_leak = bool(np.any(zeta_t > 0) or np.any(zeta_s > 0))
     out_of_barrel = ~np.isnan(f.out_of_barrel_fraction)
     top_stop = f.top_overtravel > 0
@@ -484,23 +591,10 @@ def simulate(
     def resample(rec):
         return (rec[i0] * (1 - frac) + rec[i1] * frac).T
 
-    # Valve states over the stroke: 2 TV open, 1 SV open, 0 both closed.
-    state = np.where(p_rec[1:] >= p_d, 2, np.where(p_rec[1:] <= p_s, 1, 0))
-    events = {}
-    prev_state = np.roll(state, 1, axis=0)
-    for name, code, opening in (("sv_open", 1, True), ("sv_close", 1, False), ("tv_open", 2, True), ("tv_close", 2, False)):
-        mask = (state == code) & (prev_state != code) if opening else (state != code) & (prev_state == code)
-        first = np.argmax(mask, axis=0)
-        events[name] = np.where(mask.any(axis=0), position_steps[first, np.arange(B)], np.nan)
-
+    events = _valve_events(p_rec[1:], p_d, p_s, position_steps)
     energy = None
     if track_energy:
-        x = position_steps[: steps + 1]
-        load_closed = np.vstack([load_rec, load_rec[:1]])
-        energy_pr = np.sum(0.5 * (load_closed[1:] + load_closed[:-1]) * np.diff(x, axis=0), axis=0)
-        pc = np.vstack([pump_rec[-1:], pump_rec])
-        energy_pump = np.sum(0.5 * (pc[1:] + pc[:-1]) * np.diff(z_rec, axis=0), axis=0)
-        energy = {"polished_rod": energy_pr, "pump": energy_pump, "damping": energy_damp}
+        energy = _energy_per_stroke(position_steps[: steps + 1], load_rec, z_rec, pump_rec, energy_damp)
 
     return SimulationResult(
         time=(np.arange(points) / points)[None, :] * period[:, None],
