@@ -7,15 +7,16 @@ from ..deps import RedisDep, SettingsDep
 from ..services import readiness
 
 router = APIRouter(tags=["health"])
+OPEN = {"security": []}  # OpenAPI: no API key needed (the rest of the API needs one)
 
 
-@router.get("/healthz")
+@router.get("/healthz", openapi_extra=OPEN)
 async def healthz() -> dict:
     """The process is up (answered on the event loop: a liveness probe needs no thread)."""
     return {"status": "ok"}
 
 
-@router.get("/readyz")
+@router.get("/readyz", openapi_extra=OPEN)
 def readyz(redis: RedisDep, settings: SettingsDep):
     """Redis reachable and the model store writable; 503 naming the part that is not."""
     checks = readiness(redis, settings)

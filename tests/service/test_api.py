@@ -102,3 +102,4 @@ def test_openapi_declares_the_api_key_schemes(http):
     assert schemes["ApiKey"] == {"type": "apiKey", "in": "header", "name": "X-API-Key"}
     assert schemes["Bearer"]["scheme"] == "bearer"
     assert {"ApiKey": []} in spec["security"]
+    assert spec["paths"]["/healthz"]["get"]["security"] == []  # the probes need no key
