@@ -111,15 +111,20 @@ def start_redis(var_dir: Path, port: int, fsync: str = "everysec") -> subprocess
 class Stack:
     """The child processes of ``rodpump serve``."""
 
-    def __init__(self, host: str, port: int, workers: int, var_dir: Path):
+    def __init__(self, host: str, port: int, workers: int, var_dir: Path, api_cpu: int | None = None):
+        """``api_cpu``: pin the API process to that core (benchmarks do, to keep the load
+        generator off it)."""
         self.host, self.port, self.workers, self.var_dir = host, port, workers, var_dir
+        self.api_cpu = api_cpu
         self.redis: subprocess.Popen | None = None
         self.api: subprocess.Popen | None = None
         self.worker_processes: list[subprocess.Popen] = []
         self.env = dict(os.environ)
 
-    def _spawn(self, args: list[str]) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, *args], env=self.env, stdin=subprocess.DEVNULL, start_new_session=True)
+    def _spawn(self, args: list[str], cpu: int | None = None) -> subprocess.Popen:
+        pin = None if cpu is None else (lambda: os.sched_setaffinity(0, {cpu}))
+        return subprocess.Popen([sys.executable, *args], env=self.env, stdin=subprocess.DEVNULL, start_new_session=True,
+                                preexec_fn=pin)
 
     def start(self) -> str:
         if not self.env.get("REDIS_URL"):
@@ -129,7 +134,7 @@ class Stack:
             print(f"rodpump: started Redis on 127.0.0.1:{port} (data in {self.var_dir / 'redis'})", flush=True)
         self.worker_processes = [self._spawn(["-m", "cli", "worker"]) for _ in range(self.workers)]
         self.api = self._spawn(["-m", "uvicorn", "service.asgi:app", "--host", self.host, "--port", str(self.port),
-                                "--no-access-log", "--timeout-graceful-shutdown", "3"])
+                                "--no-access-log", "--timeout-graceful-shutdown", "3"], cpu=self.api_cpu)
         url = f"http://{self.host}:{self.port}"
 
         def api_up():
