@@ -27,7 +27,7 @@ def connect_redis(url: str) -> Redis:
     return Redis.from_url(url, socket_connect_timeout=1.0, socket_timeout=5.0, health_check_interval=5)
 
 
-def _document_raw_bodies(app: FastAPI) -> None:
+def _complete_openapi(app: FastAPI) -> None:
     """The card routes parse their bodies themselves (for speed); put those body models into the
     OpenAPI components their routes refer to, and the API-key schemes beside them."""
     from fastapi.openapi.utils import get_openapi  # noqa: PLC0415
@@ -95,7 +95,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (health.router, cards.router, wells.router, models.router, simulations.router, jobs.router,
                    metrics.router):
         app.include_router(router)
-    _document_raw_bodies(app)
+    _complete_openapi(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     return app

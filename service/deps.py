@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
 from dataclasses import dataclass
+from typing import Annotated
 
 from fastapi import Depends, Path, Request
 from redis import Redis
