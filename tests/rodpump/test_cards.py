@@ -102,3 +102,18 @@ def test_errors_are_per_card_and_units_convert():
     assert list(batch.lengths) == [N, N]
     x, f, _ = batch.card(1)
     assert np.allclose(x, POSITION) and np.allclose(f, LOAD)
+
+
+def test_each_card_has_its_own_units():
+    inches, pounds = 0.0254, 4.4482216152605
+    batch, errors = measured_cards([POSITION, POSITION / inches, POSITION[:120]], [LOAD, LOAD / pounds, LOAD[:120]],
+                                   None, np.array([1.0, inches, 1.0]), np.array([1.0, pounds, 1.0]))
+    assert errors == [None] * 3
+    first, second, third = (batch.card(i) for i in range(3))
+    assert np.allclose(second[0], first[0]) and np.allclose(second[1], first[1])
+    assert third[0].size == 120
+
+
+def test_a_batch_of_only_unusable_cards():
+    batch, errors = measured_cards([POSITION[:10], np.ones(N)], [LOAD[:10], LOAD])
+    assert [e.field for e in errors] == ["position", "position"] and len(batch) == 0
