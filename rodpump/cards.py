@@ -31,6 +31,17 @@ def step_length(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     return np.sqrt(dx * dx + dy * dy)
 
 
+def interp_rows(query: np.ndarray, grid: np.ndarray, grid_rows: np.ndarray, *values: np.ndarray) -> list[np.ndarray]:
+    """np.interp row by row, in one call per value array: ``query`` (B, P) in [0, 1], row i
+    interpolated on the points of ``grid`` (N,) whose ``grid_rows`` (N,) is i (increasing over
+    [0, 1] within each row) with ``values`` (N,) each. The rows are shifted 2 apart so that they
+    never overlap; one call for all rows is what makes short rows cheap."""
+    rows = query.shape[0]
+    shifted_grid = grid + 2.0 * grid_rows
+    shifted_query = (query + 2.0 * np.arange(rows)[:, None]).ravel()
+    return [np.interp(shifted_query, shifted_grid, v).reshape(query.shape) for v in values]
+
+
 def upstroke_mask(position: np.ndarray) -> np.ndarray:
     """True for the samples of a card (starting at bottom dead centre) before the top dead centre."""
     position = np.asarray(position, dtype=float)
@@ -103,6 +114,10 @@ class MeasuredCards:
     def segment_max(self, values: np.ndarray) -> np.ndarray:
         return np.maximum.reduceat(values, self.starts)
 
+    def segment_span(self, values: np.ndarray) -> np.ndarray:
+        """Largest minus smallest value of each card."""
+        return self.segment_max(values) - self.segment_min(values)
+
     def segment_argmin(self, values: np.ndarray) -> np.ndarray:
         """Index within each card of its first smallest value."""
         starts = self.starts
@@ -160,8 +175,7 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
         bad_position = np.logical_or.reduceat(~finite_position, starts)
         bad_load = np.logical_or.reduceat(~finite_load, starts)
         # ptp over NaNs is NaN and fails no comparison below; those cards are already flagged
-        span_x = cards.segment_max(position) - cards.segment_min(position)
-        span_f = cards.segment_max(load) - cards.segment_min(load)
+        span_x, span_f = cards.segment_span(position), cards.segment_span(load)
         largest_x = cards.segment_max(np.abs(position))
         largest_f = cards.segment_max(np.abs(load))
         constant_x = span_x <= 1e-6 * np.maximum(1.0, largest_x)
@@ -216,8 +230,8 @@ def _without_closing_point(cards: MeasuredCards) -> MeasuredCards:
     starts = cards.starts
     last = starts + cards.lengths - 1
     x, f = cards.position, cards.load
-    span_x = np.maximum(cards.segment_max(x) - cards.segment_min(x), 1e-12)
-    span_f = np.maximum(cards.segment_max(f) - cards.segment_min(f), 1e-12)
+    span_x = np.maximum(cards.segment_span(x), 1e-12)
+    span_f = np.maximum(cards.segment_span(f), 1e-12)
     closing = (np.abs(x[last] - x[starts]) < 1e-6 * span_x) & (np.abs(f[last] - f[starts]) < 1e-6 * span_f)
     if not closing.any():
         return cards
@@ -243,14 +257,11 @@ def prepare_cards(cards: MeasuredCards, points: int = 200) -> tuple[np.ndarray, 
             phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / (t[-1] - t[0] + step)
     start = phase[starts + cards.segment_argmin(cards.position)]
     target = (start[:, None] + np.arange(points) / points) % 1.0
-    # periodic interpolation for all cards in one call: each card's first sample repeated at
-    # phase 1, and card i's phases shifted by 2i so that the cards never overlap
+    # periodic interpolation: each card's first sample repeated at phase 1
     ends = starts + n
-    offset = 2.0 * np.repeat(np.arange(rows), n + 1)
-    grid = np.insert(phase, ends, 1.0) + offset
-    query = (target + 2.0 * np.arange(rows)[:, None]).ravel()
-    x = np.interp(query, grid, np.insert(cards.position, ends, cards.position[starts])).reshape(rows, points)
-    f = np.interp(query, grid, np.insert(cards.load, ends, cards.load[starts])).reshape(rows, points)
+    x, f = interp_rows(target, np.insert(phase, ends, 1.0), np.repeat(np.arange(rows), n + 1),
+                       np.insert(cards.position, ends, cards.position[starts]),
+                       np.insert(cards.load, ends, cards.load[starts]))
     return x - x.min(axis=1, keepdims=True), f
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cards import direct_normalise, relative_normalise, step_length
+from .cards import direct_normalise, interp_rows, relative_normalise, step_length
 
 FEATURE_VERSION = "2"  # 2: roughness above 45 harmonics as well
 FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
@@ -38,13 +38,11 @@ def arc_length_resample(x: np.ndarray, y: np.ndarray, points: int = ARC_POINTS) 
     xc = np.concatenate([x, x[:, :1]], axis=1)
     yc = np.concatenate([y, y[:, :1]], axis=1)
     s = np.concatenate([np.zeros((rows, 1)), np.cumsum(step_length(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
-    # all curves in one interpolation: arc length as a share of each curve's length, curve i
-    # shifted by 2i so that the curves never overlap
-    shift = 2.0 * np.arange(rows)[:, None]
-    grid = (s / np.maximum(s[:, -1:], 1e-300) + shift).ravel()
-    query = (np.arange(points) / points + shift).ravel()
-    return (np.interp(query, grid, xc.ravel()).reshape(rows, points),
-            np.interp(query, grid, yc.ravel()).reshape(rows, points))
+    # arc length as a share of each curve's length
+    share = (s / np.maximum(s[:, -1:], 1e-300)).ravel()
+    query = np.broadcast_to(np.arange(points) / points, (rows, points))
+    rx, ry = interp_rows(query, share, np.repeat(np.arange(rows), s.shape[1]), xc.ravel(), yc.ravel())
+    return rx, ry
 
 
 def fourier_descriptors(x: np.ndarray, y: np.ndarray, harmonics: int = HARMONICS) -> np.ndarray:
