@@ -58,18 +58,24 @@ def test_a_lone_card_is_not_held_back():
     assert batches == [1] * 5 and timers == []
 
 
-def test_an_error_reaches_every_card_of_its_batch():
-    def handle(items):
-        raise ConnectionError("redis down")
+def outcomes_of(handle, count: int) -> list:
+    """What ``count`` concurrent submissions to a batcher with ``handle`` get back."""
 
     async def scenario():
         batcher = CardBatcher(handle)
         batcher.start()
-        outcomes = await asyncio.gather(*(batcher.submit(i) for i in range(3)), return_exceptions=True)
+        outcomes = await asyncio.gather(*(batcher.submit(i) for i in range(count)), return_exceptions=True)
         await batcher.stop()
         return outcomes
 
-    outcomes = run(scenario())
+    return run(scenario())
+
+
+def test_an_error_reaches_every_card_of_its_batch():
+    def handle(items):
+        raise ConnectionError("redis down")
+
+    outcomes = outcomes_of(handle, 3)
     assert all(isinstance(o, ConnectionError) for o in outcomes)
 
 
@@ -77,12 +83,5 @@ def test_per_card_errors_stay_with_their_card():
     def handle(items):
         return [ValueError(f"card {i}") if i == 1 else i for i in items]
 
-    async def scenario():
-        batcher = CardBatcher(handle)
-        batcher.start()
-        outcomes = await asyncio.gather(*(batcher.submit(i) for i in range(3)), return_exceptions=True)
-        await batcher.stop()
-        return outcomes
-
-    outcomes = run(scenario())
+    outcomes = outcomes_of(handle, 3)
     assert outcomes[0] == 0 and outcomes[2] == 2 and str(outcomes[1]) == "card 1"
