@@ -68,8 +68,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.batcher.start()
         app.state.intake = Intake(app.state.batcher, app.state.redis, settings, app.state.registry, app.state.metrics)
         # Everything imported and built so far lives as long as the process. Left to the cyclic
-        # garbage collector, every full collection walks those millions of objects (about 50 ms
-        # here, once a second under load: the intake's whole p99); frozen, it skips them.
+        # garbage collector, every full collection walks all of it again (about 50 ms here, once
+        # a second under load: the intake's whole p99); frozen, the collector skips it.
         gc.collect()
         gc.freeze()
         if not settings.key_roles:
