@@ -21,12 +21,12 @@ def index_key(well_id: str) -> str:
     return f"{PREFIX}:cards:{well_id}"
 
 
-def existing(redis: Redis, well_id: str, card_ids: list[str]) -> dict[str, dict]:
-    """Stored records of those ``card_ids`` that exist."""
-    if not card_ids:
+def existing(redis: Redis, cards: list[tuple[str, str]]) -> dict[tuple[str, str], dict]:
+    """The stored records of those ``cards`` (well id, card id) that exist, in one round trip."""
+    if not cards:
         return {}
-    values = redis.mget([card_key(well_id, c) for c in card_ids])
-    return {c: orjson.loads(v) for c, v in zip(card_ids, values) if v is not None}
+    values = redis.mget([card_key(well_id, card_id) for well_id, card_id in cards])
+    return {card: orjson.loads(v) for card, v in zip(cards, values) if v is not None}
 
 
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
@@ -66,8 +66,8 @@ def get(redis: Redis, well_id: str, card_id: str) -> dict | None:
 def page(redis: Redis, well_id: str, offset: int, limit: int) -> tuple[list[dict], int]:
     """Newest first."""
     ids = [c.decode() for c in redis.zrevrange(index_key(well_id), offset, offset + limit - 1)]
-    records = existing(redis, well_id, ids)
-    return [records[c] for c in ids if c in records], redis.zcard(index_key(well_id))
+    records = existing(redis, [(well_id, c) for c in ids])
+    return [records[well_id, c] for c in ids if (well_id, c) in records], redis.zcard(index_key(well_id))
 
 
 def update(redis: Redis, well_id: str, card_id: str, changes: dict) -> None:

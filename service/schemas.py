@@ -116,7 +116,9 @@ class Diagnosis(BaseModel):
                                               "fillage, theoretical and estimated rate [N], [m], [m3/d]")
     measured_at: str | None
     latency_ms: float
-    stored: bool = Field(description="false when the card_id was already stored: the stored result is returned")
+    stored: bool = Field(description="true when the card was diagnosed now and stored in the well's history; "
+                         "false when its card_id was already stored (the stored result is returned) and for "
+                         "POST /v1/diagnose, which stores nothing")
 
 
 class TrainingRequest(BaseModel):

@@ -176,62 +176,63 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 # Card intake
 
 
-def _diagnose_group(redis, registry, settings, well_id, well, cards, started, received):
-    """Diagnose and store cards of one well (or of no well when ``well_id`` is None). Returns a
-    result or an ApiError per card, in order."""
+def _diagnose_group(registry, well_id, well, cards, known, started, received) -> tuple[list, list[dict]]:
+    """Diagnose the cards of one well (or of no well when ``well_id`` is None). Returns, per
+    card, the stored answer (a re-post found in ``known``), an ApiError, or None for a new
+    diagnosis; and the records of the new diagnoses, in order."""
     results: list = [None] * len(cards)
-    known = {} if well_id is None else card_store.existing(
-        redis, well_id, [c.card_id for c in cards if c.card_id])
     for i, card in enumerate(cards):
-        if card.card_id and card.card_id in known:
-            results[i] = diagnosis.public(known[card.card_id], stored=False)
+        if card.card_id and (well_id, card.card_id) in known:
+            results[i] = diagnosis.public(known[well_id, card.card_id], stored=False)
     fresh = [i for i, r in enumerate(results) if r is None]
     checked, errors = diagnosis.check_cards([cards[i] for i in fresh],
                                             None if well is None else well.stroke_length, received)
-    todo = [i for i, error in zip(fresh, errors) if error is None]
     for i, error in zip(fresh, errors):
-        if error is not None:
-            results[i] = error
-    if todo:
-        model = registry.fleet() if well_id is None else registry.for_well(well_id)
-        classified = diagnosis.classify(model, checked)
-        quantities = diagnosis.analyses(checked, well)
-        records = diagnosis.records(checked, well_id, model, classified, quantities, started, received)
-        created = card_store.save(redis, records, settings.card_history_limit) if well_id else [True] * len(records)
-        for i, rec, new in zip(todo, records, created):
-            if new:
-                results[i] = diagnosis.public(rec, stored=True)
-            else:  # a concurrent post of the same card_id won: answer with what is stored
-                results[i] = diagnosis.public(card_store.get(redis, well_id, rec["card_id"]), stored=False)
-    return results
+        results[i] = error
+    if not len(checked):
+        return results, []
+    model = registry.fleet() if well_id is None else registry.for_well(well_id)
+    classified = diagnosis.classify(model, checked)
+    quantities = diagnosis.analyses(checked, well)
+    return results, diagnosis.records(checked, well_id, model, classified, quantities, started, received)
 
 
 def diagnose_submitted(redis, registry, settings, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
-    (well_id or None, card, started, received); returns a result dict or an exception per item."""
+    (well_id or None, card, started, received); returns a result dict or an exception per item.
+    Whatever the number of wells, the batch costs three Redis round trips: the wells, the
+    re-posted card ids, and the new records."""
     results: list = [None] * len(items)
     groups: dict = {}
     for i, (well_id, *_rest) in enumerate(items):
         groups.setdefault(well_id, []).append(i)
+    registered = [w for w in groups if w is not None]
+    wells = store.get_wells(redis, registered) if registered else {}
+    known = card_store.existing(redis, [(w, items[i][1].card_id) for w in registered if wells[w] is not None
+                                        for i in groups[w] if items[i][1].card_id])
+    new: list[tuple[int, dict]] = []  # (item, record) of each new diagnosis
     for well_id, members in groups.items():
-        well = None
-        if well_id is not None:
-            stored = store.get_well(redis, well_id)
-            if stored is None:
-                for i in members:
-                    results[i] = NotFound("well", well_id)
-                continue
-            well = stored.well
-        started = min(items[i][2] for i in members)
-        outcome = _diagnose_group(redis, registry, settings, well_id, well, [items[i][1] for i in members],
-                                  started, items[members[0]][3])
+        if well_id is not None and wells[well_id] is None:
+            for i in members:
+                results[i] = NotFound("well", well_id)
+            continue
+        outcome, records = _diagnose_group(registry, well_id, wells.get(well_id), [items[i][1] for i in members],
+                                           known, min(items[i][2] for i in members), items[members[0]][3])
         for i, r in zip(members, outcome):
             results[i] = r
+        new += zip((i for i, r in zip(members, outcome) if r is None), records)
+    # cards of no well (POST /v1/diagnose) are answered, not stored
+    to_store = [(i, r) for i, r in new if r["well_id"] is not None]
+    created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit) if to_store else []
+    lost = {i for (i, _), is_new in zip(to_store, created) if not is_new}
     # each answer's latency is its own, from when its request arrived
     now = time.perf_counter()
-    for (_, _, started, _), r in zip(items, results):
-        if isinstance(r, dict) and r.get("stored"):
-            r["latency_ms"] = round(1e3 * (now - started), 3)
+    for i, record in new:
+        if i in lost:  # a concurrent post of the same card_id won: answer with what is stored
+            results[i] = diagnosis.public(card_store.get(redis, record["well_id"], record["card_id"]), stored=False)
+        else:
+            results[i] = diagnosis.public(record, stored=record["well_id"] is not None)
+            results[i]["latency_ms"] = round(1e3 * (now - items[i][2]), 3)
     return results
 
 

@@ -51,16 +51,29 @@ def put_well(redis: Redis, well_id: str, well: Well) -> tuple[StoredWell, bool]:
 _parsed: dict[str, tuple[bytes, Well]] = {}  # well id -> (stored JSON, parsed well): skip re-validation
 
 
-def get_well(redis: Redis, well_id: str) -> StoredWell | None:
-    record = redis.hgetall(well_key(well_id))
-    if not record:
-        return None
-    data = record[b"data"]
+def _parsed_well(well_id: str, data: bytes) -> Well:
     cached = _parsed.get(well_id)
     if cached is None or cached[0] != data:
         cached = (data, well_from_dict(json.loads(data)))
         _parsed[well_id] = cached
-    return StoredWell(well_id, cached[1], float(record[b"created_at"]), float(record[b"updated_at"]))
+    return cached[1]
+
+
+def get_well(redis: Redis, well_id: str) -> StoredWell | None:
+    record = redis.hgetall(well_key(well_id))
+    if not record:
+        return None
+    return StoredWell(well_id, _parsed_well(well_id, record[b"data"]), float(record[b"created_at"]),
+                      float(record[b"updated_at"]))
+
+
+def get_wells(redis: Redis, well_ids: list[str]) -> dict[str, Well | None]:
+    """The wells of ``well_ids`` (None where there is none), in one round trip."""
+    with redis.pipeline(transaction=False) as pipe:
+        for well_id in well_ids:
+            pipe.hget(well_key(well_id), "data")
+        data = pipe.execute()
+    return {w: None if d is None else _parsed_well(w, d) for w, d in zip(well_ids, data)}
 
 
 def list_wells(redis: Redis, offset: int, limit: int) -> tuple[list[StoredWell], int]:

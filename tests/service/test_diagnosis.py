@@ -113,10 +113,28 @@ def test_batch_of_many_wells(http, trained):
     assert body["diagnosed"] == 4 and body["failed"] == 2
 
 
+def test_card_ids_are_per_well_within_one_batch(http, trained):
+    well, _, _ = trained
+    assert http.put("/v1/wells/diag-other", json=json.loads(WELL_01)).status_code in (200, 201)
+    card = measured_cards(well, ["gas_influence"])[0]
+    items = [{"well_id": w, "card_id": "same-id", **card} for w in (WELL_ID, "diag-other", WELL_ID)]
+    first = http.post("/v1/cards:batch", json={"cards": items}).json()["results"]
+    # the same id in two wells is two cards; twice in one well, the second answer is the first's
+    assert [r["stored"] for r in first] == [True, True, False]
+    assert first[2]["probabilities"] == first[0]["probabilities"]
+    again = http.post("/v1/cards:batch", json={"cards": items}).json()["results"]
+    assert [r["stored"] for r in again] == [False, False, False]
+    assert [r["condition"] for r in again] == [r["condition"] for r in first]
+    for well_id in (WELL_ID, "diag-other"):
+        detail = http.get(f"/v1/wells/{well_id}/cards/same-id")
+        assert detail.status_code == 200 and detail.json()["well_id"] == well_id
+
+
 def test_diagnose_without_a_well_uses_the_fleet_model(http, trained):
     well, _, _ = trained
     body = http.post("/v1/diagnose", json=measured_cards(well, ["insufficient_liquid"])[0]).json()
     assert body["model"] == "fleet" and body["well_id"] is None
+    assert body["stored"] is False  # a card of no well is answered, not kept
     assert body["feature_set"] in ("shape", "fd", "cm", "fcc")
     assert len(body["probabilities"]) == 16
 
