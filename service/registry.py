@@ -1,12 +1,14 @@
 """ONNX sessions of the model store, cached per (model, version).
 
-Each diagnosis reads the model's ACTIVE pointer (one small file) and uses the cached session of
-that version, loading it on first use; a newly activated version is picked up without a restart,
-and requests already holding the previous session finish with it.
+Each diagnosis checks the model's ACTIVE pointer (one small file, re-read only when a stat says
+it was replaced) and uses the cached session of that version, loading it on first use; a newly
+activated version is picked up without a restart, and requests already holding the previous
+session finish with it.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from modelstore import FLEET, ModelStore, ModelStoreError
+from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError
 
 from .errors import ApiError
 
@@ -46,10 +48,27 @@ class ModelRegistry:
         self.store = ModelStore(root)
         self.fleet_store = ModelStore(fleet_root) if fleet_root else self.store
         self._cache: dict[tuple[str, str], LoadedModel] = {}
+        self._pointers: dict[tuple[Path, str], tuple[tuple[int, int, int], str | None]] = {}
         self._lock = threading.Lock()
 
+    def _active_version(self, store: ModelStore, name: str) -> str | None:
+        """``store.active_version(name)``, read again only when the pointer file was replaced
+        (activation renames a new file into place: another inode and mtime); a stat costs a
+        tenth of reading the file, on every batch of cards."""
+        try:
+            status = os.stat(store.well_dir(name) / ACTIVE)
+        except FileNotFoundError:
+            return None
+        stamp = (status.st_ino, status.st_mtime_ns, status.st_size)
+        cached = self._pointers.get((store.root, name))
+        if cached is not None and cached[0] == stamp:
+            return cached[1]
+        version = store.active_version(name)  # replaced since the stat: the next stat differs
+        self._pointers[store.root, name] = (stamp, version)
+        return version
+
     def _store_for(self, name: str) -> ModelStore:
-        if name == FLEET and self.store.active_version(FLEET) is None:
+        if name == FLEET and self._active_version(self.store, FLEET) is None:
             return self.fleet_store
         return self.store
 
@@ -75,7 +94,7 @@ class ModelRegistry:
         return model
 
     def active(self, name: str) -> LoadedModel | None:
-        version = self._store_for(name).active_version(name)
+        version = self._active_version(self._store_for(name), name)
         return None if version is None else self.get(name, version)
 
     def for_well(self, well_id: str) -> LoadedModel:

@@ -1,0 +1,39 @@
+"""The registry of ONNX sessions: the ACTIVE pointer is followed, however fast it moves."""
+
+from pathlib import Path
+
+import pytest
+
+from modelstore import FLEET, ModelStore
+from service.errors import ApiError
+from service.registry import ModelRegistry
+
+FLEET_DIR = Path(__file__).resolve().parents[2] / "models"
+
+
+@pytest.fixture()
+def store(tmp_path):
+    fleet = ModelStore(FLEET_DIR).active(FLEET)
+    store = ModelStore(tmp_path)
+    for note in ("first", "second"):
+        store.write_version("w1", fleet.onnx_path.read_bytes(), {**fleet.meta, "note": note})
+    return store
+
+
+def test_every_activation_is_seen_at_once(store, tmp_path):
+    registry = ModelRegistry(tmp_path, FLEET_DIR)
+    assert registry.for_well("w1").name == FLEET  # nothing active yet: the shipped fleet model
+    versions = store.versions("w1")
+    assert len(versions) == 2
+    for version in [*versions, *versions, versions[0]]:  # back and forth within microseconds
+        store.activate("w1", version)
+        model = registry.for_well("w1")
+        assert (model.name, model.version) == ("w1", version)
+        assert registry.for_well("w1") is model  # the session is cached, not reloaded
+
+
+def test_no_model_anywhere_is_a_503(tmp_path):
+    registry = ModelRegistry(tmp_path / "models", tmp_path / "no-fleet")
+    with pytest.raises(ApiError) as raised:
+        registry.for_well("w1")
+    assert raised.value.status == 503
