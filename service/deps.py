@@ -32,24 +32,6 @@ RedisDep = Annotated[Redis, Depends(get_redis)]
 WellId = Annotated[str, Path(pattern=WELL_ID_PATTERN, description="letters, digits, . _ -; at most 64")]
 
 
-@dataclass(frozen=True)
-class Intake:
-    """What the card intake routes use, gathered once at start-up: one dependency where four
-    would each cost FastAPI about 20 us per request, a tenth of a card's whole budget."""
-
-    batcher: CardBatcher
-    redis: Redis
-    settings: Settings
-    registry: ModelRegistry
-    metrics: Metrics
-
-
-async def get_intake(request: Request) -> Intake:
-    return request.app.state.intake
-
-
-IntakeDep = Annotated[Intake, Depends(get_intake)]
-
 API_KEY_HEADER = "x-api-key"
 
 
@@ -84,4 +66,30 @@ def require(*roles: str):
 ReadAccess = Annotated[str | None, Depends(require("operator", "admin"))]
 OperatorAccess = Annotated[str | None, Depends(require("operator", "admin"))]
 AdminAccess = Annotated[str | None, Depends(require("admin"))]
-ScadaAccess = Annotated[str | None, Depends(require("scada", "operator", "admin"))]
+
+
+@dataclass(frozen=True)
+class Intake:
+    """What the card intake routes use, gathered once at start-up: one dependency (with the
+    API-key check) where five would each cost FastAPI about 20 us per request, a tenth of a
+    card's whole budget."""
+
+    batcher: CardBatcher
+    redis: Redis
+    settings: Settings
+    registry: ModelRegistry
+    metrics: Metrics
+
+
+def intake_for(*roles: str):
+    """A dependency admitting ``roles`` (as :func:`require`) and giving the card intake."""
+    check = require(*roles)
+
+    async def intake(request: Request) -> Intake:
+        await check(request)
+        return request.app.state.intake
+
+    return intake
+
+
+ScadaIntake = Annotated[Intake, Depends(intake_for("scada", "operator", "admin"))]

@@ -10,7 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from ..deps import IntakeDep, OperatorAccess, ReadAccess, RedisDep, ScadaAccess, SettingsDep, WellId
+from ..deps import OperatorAccess, ReadAccess, RedisDep, ScadaIntake, SettingsDep, WellId
 from ..schemas import CardBatch, CardIn, Diagnosis, JobAccepted
 from ..services import card_detail, card_history, card_plot, diagnose_batch, start_production
 
@@ -35,7 +35,7 @@ CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 # Single cards go through the app's micro-batcher (service/batching.py): concurrent posts are
 # diagnosed together, which is what makes the intake fast.
 @router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
-async def post_card(well_id: WellId, request: Request, intake: IntakeDep, _: ScadaAccess,
+async def post_card(well_id: WellId, request: Request, intake: ScadaIntake,
                     quantify: Annotated[bool, Query(description="also start the production inversion")] = False
                     ) -> Response:
     """Diagnose one measured card with the well's model (the fleet model until it has one) and
@@ -60,7 +60,7 @@ def post_production(well_id: WellId, card_id: CardId, request: Request, redis: R
 
 
 @router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))
-async def post_batch(request: Request, intake: IntakeDep, _: ScadaAccess) -> Response:
+async def post_batch(request: Request, intake: ScadaIntake) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
     batch = parse_body(CardBatch, await request.body())
     result = await run_in_threadpool(diagnose_batch, intake.redis, intake.registry, intake.settings, batch.cards)
@@ -68,7 +68,7 @@ async def post_batch(request: Request, intake: IntakeDep, _: ScadaAccess) -> Res
 
 
 @router.post("/v1/diagnose", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
-async def post_diagnose(request: Request, intake: IntakeDep, _: ScadaAccess) -> Response:
+async def post_diagnose(request: Request, intake: ScadaIntake) -> Response:
     """A card of no registered well: the fleet model's answer (shape only). Not stored."""
     started = time.perf_counter()
     card = parse_body(CardIn, await request.body())
