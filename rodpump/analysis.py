@@ -64,30 +64,38 @@ def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: fl
     position, load = np.atleast_2d(position), np.atleast_2d(load)
     n = position.shape[1]
     period = well.period if period is None else period
-    U = np.fft.rfft(-position, axis=1) / n  # downward displacement of the polished rod
-    F = np.fft.rfft(load, axis=1) / n
-    keep = min(harmonics, U.shape[1] - 1)
-    U[:, keep + 1:] = 0
-    F[:, keep + 1:] = 0
-    omega = 2 * np.pi * np.arange(U.shape[1]) / period
-    c = damping_per_taper(well, viscosity)
-    for taper, damping in zip(well.rods, c):
-        EA = taper.youngs_modulus * taper.area
-        lam = np.sqrt((-(omega[1:] ** 2) + 1j * omega[1:] * damping) / taper.wave_speed**2)
-        ch, sh = np.cosh(lam * taper.length), np.sinh(lam * taper.length)
-        U_next = U[:, 1:] * ch + F[:, 1:] * sh / (EA * lam)
-        F_next = EA * lam * U[:, 1:] * sh + F[:, 1:] * ch
+    keep = min(harmonics, n // 2)
+    # the downward displacement of the polished rod and its load in one transform, only the
+    # harmonics carried down kept (irfft below takes the dropped ones as zero)
+    U, F = np.fft.rfft(np.stack([-position, load]), axis=-1)[..., :keep + 1] / n
+    ch, sh, EA_lam = _transfer_terms(well, keep, period, viscosity)
+    for i, taper in enumerate(well.rods):
+        U_next = U[:, 1:] * ch[i] + F[:, 1:] * sh[i] / EA_lam[i]
+        F_next = EA_lam[i] * U[:, 1:] * sh[i] + F[:, 1:] * ch[i]
         U[:, 1:], F[:, 1:] = U_next, F_next
+        ea = taper.youngs_modulus * taper.area
         buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
-        U[:, 0] += (F[:, 0] - buoyant / 2) * taper.length / EA  # static stretch of the taper
+        U[:, 0] += (F[:, 0] - buoyant / 2) * taper.length / ea  # static stretch of the taper
         F[:, 0] -= buoyant
-    u_pump = np.fft.irfft(U * n, n=n, axis=1)
-    pump_load = np.fft.irfft(F * n, n=n, axis=1)
+    u_pump, pump_load = np.fft.irfft(np.stack([U, F]) * n, n=n, axis=-1)
     plunger = -(u_pump - u_pump.max(axis=1, keepdims=True))  # height above the lowest point
-    stroke = np.ptp(plunger, axis=1)
+    stroke = plunger.max(axis=1) - plunger.min(axis=1)  # np.ptp without its wrappers
     if single:
         return DownholeCard(plunger[0], pump_load[0], float(stroke[0]))
     return DownholeCard(plunger, pump_load, stroke)
+
+
+def _transfer_terms(well: Well, harmonics: int, period: float, viscosity: float | None):
+    """cosh(lambda L), sinh(lambda L) and EA lambda [N/m] of each taper (rows) for harmonics
+    1 .. ``harmonics`` (columns) of a stroke of ``period`` [s] (:func:`downhole_card`), all
+    tapers at once."""
+    omega = (2 * np.pi * np.arange(harmonics + 1) / period)[1:]
+    tapers = well.rods
+    c = damping_per_taper(well, viscosity)[:, None]
+    EA = np.array([t.youngs_modulus * t.area for t in tapers])[:, None]
+    length = np.array([t.length for t in tapers])[:, None]
+    lam = np.sqrt((-(omega**2) + 1j * omega * c) / np.array([t.wave_speed**2 for t in tapers])[:, None])
+    return np.cosh(lam * length), np.sinh(lam * length), EA * lam
 
 
 def _percentiles(values: np.ndarray, shares) -> list[np.ndarray]:
@@ -109,18 +117,23 @@ def pump_fillage(pump_position: np.ndarray, pump_load: np.ndarray) -> np.ndarray
     lines (the travelling valve opening on liquid); 1 for a full pump."""
     x = np.atleast_2d(np.asarray(pump_position, dtype=float))
     f = np.atleast_2d(np.asarray(pump_load, dtype=float))
+    low = x.min(axis=1)
+    fill = _fillage(x, f, low, x.max(axis=1) - low)
+    return float(fill[0]) if np.ndim(pump_position) == 1 else fill
+
+
+def _fillage(x: np.ndarray, f: np.ndarray, low: np.ndarray, stroke: np.ndarray) -> np.ndarray:
+    """:func:`pump_fillage` of (B, n) cards whose lowest position ``low`` and stroke (largest
+    minus lowest position) [m] are known."""
     rows, n = x.shape
     upper, lower = _percentiles(f, (0.9, 0.1))
     middle = 0.5 * (upper + lower)
     top = np.argmax(x, axis=1)
-    index = np.arange(n)[None, :]
-    after_top = index >= top[:, None]
-    falls = after_top & (f < middle[:, None])
-    first = np.where(falls.any(axis=1), np.argmax(falls, axis=1), 0)  # 0: falls only after wrapping
+    falls = (np.arange(n)[None, :] >= top[:, None]) & (f < middle[:, None])  # after the top
+    first = np.argmax(falls, axis=1)  # 0 where it falls only after wrapping (no True in the row)
     at = x[np.arange(rows), first]
-    stroke = np.maximum(np.ptp(x, axis=1), 1e-9)
-    fill = np.clip((at - x.min(axis=1)) / stroke, 0.0, 1.0)
-    return float(fill[0]) if np.ndim(pump_position) == 1 else fill
+    # np.minimum/np.maximum: np.clip's wrappers cost more than clipping one number a card
+    return np.minimum(np.maximum((at - low) / np.maximum(stroke, 1e-9), 0.0), 1.0)
 
 
 def effective_stroke(pump_position: np.ndarray, pump_load: np.ndarray):
@@ -144,7 +157,7 @@ def _analyses(positions, loads, well: Well) -> tuple[dict[str, np.ndarray], Down
     rows = loads.shape[0]
     f_smax, f_smin = static_load_lines(well)
     pump = downhole_card(positions, loads, well)
-    fill = pump_fillage(pump.position, pump.load)
+    fill = _fillage(pump.position, pump.load, pump.position.min(axis=1), pump.gross_stroke)
     effective = fill * pump.gross_stroke
     return {
         "static_load_max_n": np.full(rows, f_smax),

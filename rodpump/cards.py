@@ -118,10 +118,22 @@ class MeasuredCards:
         """Largest minus smallest value of each card."""
         return self.segment_max(values) - self.segment_min(values)
 
-    def segment_argmin(self, values: np.ndarray) -> np.ndarray:
-        """Index within each card of its first smallest value."""
+    @cached_property
+    def position_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each card's smallest and largest position [m]. Cached: the checks, the preparation
+        and the quality flags of a batch all need them, and each is a pass over the samples."""
+        return self.segment_min(self.position), self.segment_max(self.position)
+
+    @cached_property
+    def load_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each card's smallest and largest load [N] (cached, as :attr:`position_bounds`)."""
+        return self.segment_min(self.load), self.segment_max(self.load)
+
+    def segment_argmin(self, values: np.ndarray, lowest: np.ndarray | None = None) -> np.ndarray:
+        """Index within each card of its first smallest value (``lowest``: each card's smallest
+        value, when already known)."""
         starts = self.starts
-        lowest = np.repeat(self.segment_min(values), self.lengths)
+        lowest = np.repeat(self.segment_min(values) if lowest is None else lowest, self.lengths)
         index = np.arange(values.size)
         return np.minimum.reduceat(np.where(values == lowest, index, values.size), starts) - starts
 
@@ -164,20 +176,20 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
     sized = [i for i in range(count) if errors[i] is None]
     lengths = np.array([len(positions[i]) for i in sized], dtype=int)
     total = int(lengths.sum())
-    position = _flat(positions, sized, total) * np.repeat(np.broadcast_to(position_factor, count)[sized], lengths)
-    load = _flat(loads, sized, total) * np.repeat(np.broadcast_to(load_factor, count)[sized], lengths)
+    position = _flat(positions, sized, total) * _per_sample(position_factor, sized, lengths)
+    load = _flat(loads, sized, total) * _per_sample(load_factor, sized, lengths)
     cards = MeasuredCards(position, load, lengths, tuple(None if times[i] is None else np.asarray(times[i], float)
                                                          for i in sized))
     if sized:
-        finite_position = np.isfinite(position)
-        finite_load = np.isfinite(load)
-        starts = cards.starts
-        bad_position = np.logical_or.reduceat(~finite_position, starts)
-        bad_load = np.logical_or.reduceat(~finite_load, starts)
-        # ptp over NaNs is NaN and fails no comparison below; those cards are already flagged
-        span_x, span_f = cards.segment_span(position), cards.segment_span(load)
-        largest_x = cards.segment_max(np.abs(position))
-        largest_f = cards.segment_max(np.abs(load))
+        (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
+        # each card's largest |value|, from its bounds; NaN and inf carry into the bounds, so a card
+        # is non-finite exactly when this is (no pass over the samples for that)
+        largest_x = np.maximum(high_x, -low_x)
+        largest_f = np.maximum(high_f, -low_f)
+        bad_position = ~np.isfinite(largest_x)
+        bad_load = ~np.isfinite(largest_f)
+        # a span over NaNs is NaN and fails no comparison below; those cards are already flagged
+        span_x, span_f = high_x - low_x, high_f - low_f
         constant_x = span_x <= 1e-6 * np.maximum(1.0, largest_x)
         constant_f = span_f <= 0
         absurd = largest_f > MAX_LOAD
@@ -206,6 +218,12 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
     return cards, errors
 
 
+def _per_sample(factor, cards: list[int], lengths: np.ndarray):
+    """A unit factor (scalar, or one per input card) for each sample of the ``cards`` kept."""
+    factor = np.asarray(factor, dtype=float)
+    return factor if factor.ndim == 0 else np.repeat(factor[cards], lengths)
+
+
 def _time_error(time: np.ndarray) -> CardError | None:
     bad = np.flatnonzero(~np.isfinite(time))
     if bad.size:
@@ -230,8 +248,9 @@ def _without_closing_point(cards: MeasuredCards) -> MeasuredCards:
     starts = cards.starts
     last = starts + cards.lengths - 1
     x, f = cards.position, cards.load
-    span_x = np.maximum(cards.segment_span(x), 1e-12)
-    span_f = np.maximum(cards.segment_span(f), 1e-12)
+    (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
+    span_x = np.maximum(high_x - low_x, 1e-12)
+    span_f = np.maximum(high_f - low_f, 1e-12)
     closing = (np.abs(x[last] - x[starts]) < 1e-6 * span_x) & (np.abs(f[last] - f[starts]) < 1e-6 * span_f)
     if not closing.any():
         return cards
@@ -255,13 +274,22 @@ def prepare_cards(cards: MeasuredCards, points: int = 200) -> tuple[np.ndarray, 
         if t is not None:
             step = np.median(np.diff(t))
             phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / (t[-1] - t[0] + step)
-    start = phase[starts + cards.segment_argmin(cards.position)]
+    start = phase[starts + cards.segment_argmin(cards.position, cards.position_bounds[0])]
     target = (start[:, None] + np.arange(points) / points) % 1.0
-    # periodic interpolation: each card's first sample repeated at phase 1
-    ends = starts + n
-    x, f = interp_rows(target, np.insert(phase, ends, 1.0), np.repeat(np.arange(rows), n + 1),
-                       np.insert(cards.position, ends, cards.position[starts]),
-                       np.insert(cards.load, ends, cards.load[starts]))
+    # periodic interpolation: each card's first sample repeated at phase 1, after its last one
+    # (what np.insert(v, starts + n, first) gives, with the slots worked out once for all three)
+    closing = starts + n + np.arange(rows)
+    samples = np.ones(cards.position.size + rows, dtype=bool)
+    samples[closing] = False
+
+    def closed(values, first):
+        out = np.empty(samples.size)
+        out[closing] = first
+        out[samples] = values
+        return out
+
+    x, f = interp_rows(target, closed(phase, 1.0), np.repeat(np.arange(rows), n + 1),
+                       closed(cards.position, cards.position[starts]), closed(cards.load, cards.load[starts]))
     return x - x.min(axis=1, keepdims=True), f
 
 
@@ -273,14 +301,14 @@ def prepare_card(position, load, time=None, points: int = 200) -> tuple[np.ndarr
 
 def direct_normalise(position: np.ndarray, load: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Seed Eqs. 30-31: position and load each scaled to 0-1 by their own min and max (batched)."""
-    position = np.asarray(position, dtype=float)
-    load = np.asarray(load, dtype=float)
+    return unit_normalise(position), unit_normalise(load)
 
-    def unit(v):
-        low = v.min(axis=-1, keepdims=True)
-        return (v - low) / np.maximum(v.max(axis=-1, keepdims=True) - low, 1e-12)
 
-    return unit(position), unit(load)
+def unit_normalise(values: np.ndarray) -> np.ndarray:
+    """``values`` scaled to 0-1 by their own min and max along the last axis (Eqs. 30-31)."""
+    v = np.asarray(values, dtype=float)
+    low = v.min(axis=-1, keepdims=True)
+    return (v - low) / np.maximum(v.max(axis=-1, keepdims=True) - low, 1e-12)
 
 
 def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndarray:
@@ -304,10 +332,12 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> 
     x, f, n = cards.position, cards.load, cards.lengths
     starts = cards.starts
     last = starts + n - 1
-    low_x, low_f = cards.segment_min(x), cards.segment_min(f)
-    span_x, span_f = cards.segment_max(x) - low_x, cards.segment_max(f) - low_f
+    (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
+    span_x, span_f = high_x - low_x, high_f - low_f
     # a closed card's last point is about one step from its first (mean step of the unit square)
-    steps = step_length(np.diff(x, append=x[-1:]) / np.repeat(span_x, n), np.diff(f, append=f[-1:]) / np.repeat(span_f, n))
+    steps = np.zeros(x.size)  # the step after each sample; none after the last one
+    steps[:-1] = step_length((x[1:] - x[:-1]) / np.repeat(span_x, n)[:-1],
+                             (f[1:] - f[:-1]) / np.repeat(span_f, n)[:-1])
     steps[last] = 0.0  # the step from one card to the next
     step = np.add.reduceat(steps, starts) / (n - 1)
     gap = step_length((x[last] - x[starts]) / span_x, (f[last] - f[starts]) / span_f)
@@ -317,7 +347,8 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> 
         "stroke_mismatch": (np.abs(span_x / stroke_length - 1) > 0.15) if stroke_length else np.zeros(len(n), bool),
         "load_offset_suspected": low_f < 0,
     }
-    return [[name for name, raised in flags.items() if raised[i]] for i in range(len(n))]
+    raised = [flag.tolist() for flag in flags.values()]  # Python bools: no numpy scalar per card and flag
+    return [[name for name, card_flags in zip(flags, raised) if card_flags[i]] for i in range(len(n))]
 
 
 def card_quality(position, load, stroke_length=None) -> list[str]:

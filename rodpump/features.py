@@ -19,9 +19,11 @@ Feature sets:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
-from .cards import direct_normalise, interp_rows, relative_normalise, step_length
+from .cards import interp_rows, relative_normalise, step_length, unit_normalise
 
 FEATURE_VERSION = "2"  # 2: roughness above 45 harmonics as well
 FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
@@ -31,28 +33,74 @@ ARC_POINTS = 128  # arc-length resampling for shape features
 CHAIN_GRID = 32  # Freeman chain code grid cells per axis
 CHAIN_SAMPLES = 32  # chain code sampled at this many points along the curve
 
+def _constant(values) -> np.ndarray:
+    """A read-only module-level table (shared by every call)."""
+    array = np.asarray(values)
+    array.setflags(write=False)
+    return array
+
+
+def _descriptor_harmonics(harmonics: int) -> list[int]:
+    """Z_k of the Fourier descriptors: 1 (the scale), then -1 and +-2 .. +-K."""
+    return [1, -1, *[k for j in range(2, harmonics + 1) for k in (j, -j)]]
+
+
+# Freeman direction (0 = east, counter-clockwise) of a step with signs (dx, dy), at index
+# 3 (dy + 1) + (dx + 1): a table lookup instead of arctan2 and rounding for every step. The
+# no-move step (0, 0) gets code 8, which the direction histogram leaves out.
+_SIGNS = np.array([(dx, dy) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+_CHAIN_DIRECTION = _constant(np.where(
+    (_SIGNS != 0).any(axis=1), np.round(np.arctan2(_SIGNS[:, 1], _SIGNS[:, 0]) / (np.pi / 4)).astype(int) % 8, 8))
+_CHAIN_COS = _constant(np.cos(np.arange(8) * (np.pi / 4)))  # of each direction code's angle
+_CHAIN_SIN = _constant(np.sin(np.arange(8) * (np.pi / 4)))
+
+
+class _Curve:
+    """Closed curves (B, n) as the shape features walk them: ``xc``, ``yc`` (B, n + 1) with the
+    first point repeated at the end, ``seg`` (B, n) the length of each step and ``share`` (B, n + 1)
+    the arc length up to each point as a share of the whole. Computed once per feature matrix:
+    the arc-length resampling and K1, K2 all need them."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray):
+        self.rows = x.shape[0]
+        self.xc = np.concatenate([x, x[:, :1]], axis=1)
+        self.yc = np.concatenate([y, y[:, :1]], axis=1)
+        self.seg = step_length(self.xc[:, 1:] - self.xc[:, :-1], self.yc[:, 1:] - self.yc[:, :-1])
+
+    @cached_property
+    def share(self) -> np.ndarray:
+        s = np.zeros(self.xc.shape)
+        np.cumsum(self.seg, axis=1, out=s[:, 1:])
+        return s / np.maximum(s[:, -1:], 1e-300)
+
+    def resample(self, points: int) -> tuple[np.ndarray, np.ndarray]:
+        """The curves at ``points`` samples equally spaced along their length, (B, points) each."""
+        query = np.broadcast_to(np.arange(points) / points, (self.rows, points))
+        rx, ry = interp_rows(query, self.share.ravel(), np.repeat(np.arange(self.rows), self.share.shape[1]),
+                             self.xc.ravel(), self.yc.ravel())
+        return rx, ry
+
 
 def arc_length_resample(x: np.ndarray, y: np.ndarray, points: int = ARC_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """Resample closed curves (B, n) to ``points`` samples equally spaced along their length."""
-    rows = x.shape[0]
-    xc = np.concatenate([x, x[:, :1]], axis=1)
-    yc = np.concatenate([y, y[:, :1]], axis=1)
-    s = np.concatenate([np.zeros((rows, 1)), np.cumsum(step_length(np.diff(xc), np.diff(yc)), axis=1)], axis=1)
-    # arc length as a share of each curve's length
-    share = (s / np.maximum(s[:, -1:], 1e-300)).ravel()
-    query = np.broadcast_to(np.arange(points) / points, (rows, points))
-    rx, ry = interp_rows(query, share, np.repeat(np.arange(rows), s.shape[1]), xc.ravel(), yc.ravel())
-    return rx, ry
+    return _Curve(x, y).resample(points)
 
 
 def fourier_descriptors(x: np.ndarray, y: np.ndarray, harmonics: int = HARMONICS) -> np.ndarray:
     """Magnitudes of the closed curve z = x + iy's Fourier coefficients Z_k, k = -1 and +-2..+-K,
     divided by |Z_1| (invariant to where the curve starts and to its scale)."""
-    ax, ay = arc_length_resample(x, y)
-    Z = np.fft.fft(ax + 1j * ay, axis=1) / ax.shape[1]
-    first = np.maximum(np.abs(Z[:, 1:2]), 1e-12)
-    ks = [-1, *[k for j in range(2, harmonics + 1) for k in (j, -j)]]
-    return np.abs(Z[:, ks]) / first
+    return _fourier_descriptors(_Curve(x, y), harmonics)
+
+
+def _fourier_descriptors(curve: _Curve, harmonics: int = HARMONICS) -> np.ndarray:
+    ax, ay = curve.resample(ARC_POINTS)
+    # only the coefficients used are scaled by 1/n and taken the magnitude of
+    magnitude = np.abs(np.fft.fft(ax + 1j * ay, axis=1)[:, _descriptor_harmonics(harmonics)] / ax.shape[1])
+    return magnitude[:, 1:] / np.maximum(magnitude[:, :1], 1e-12)
+
+
+_MOMENT_ORDERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
+_MOMENT_DIVISORS = _constant(np.array([2, 6, 6, 12, 24, 12, 20, 60, 60, 20])[:, None])
 
 
 def _polygon_moments(x: np.ndarray, y: np.ndarray) -> dict[tuple[int, int], np.ndarray]:
@@ -60,60 +108,67 @@ def _polygon_moments(x: np.ndarray, y: np.ndarray) -> dict[tuple[int, int], np.n
     the edges from (x0, y0) to (x1, y1) with a = x0 y1 - x1 y0 (Green's theorem on straight
     edges; Steger 1996, "On the calculation of arbitrary moments of polygons"). Positive area for
     a counter-clockwise polygon."""
+    return dict(zip(_MOMENT_ORDERS, _moment_sums(x, y)))
+
+
+def _moment_sums(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """:func:`_polygon_moments` as one array (10, B) in the order of ``_MOMENT_ORDERS``: the
+    edge terms are written into one (10, B, n) array and summed in one call."""
     x0, y0 = x, y
     x1, y1 = np.concatenate([x[:, 1:], x[:, :1]], axis=1), np.concatenate([y[:, 1:], y[:, :1]], axis=1)
     a = x0 * y1 - x1 * y0
     xx, yy, xy = x0 * x1, y0 * y1, x0 * y1 + x1 * y0
     x0s, x1s, y0s, y1s = x0 * x0, x1 * x1, y0 * y0, y1 * y1
-    terms = {
-        (0, 0): (a, 2),
-        (1, 0): (a * (x0 + x1), 6),
-        (0, 1): (a * (y0 + y1), 6),
-        (2, 0): (a * (x0s + xx + x1s), 12),
-        (1, 1): (a * (2 * (x0 * y0 + x1 * y1) + xy), 24),
-        (0, 2): (a * (y0s + yy + y1s), 12),
-        (3, 0): (a * (x0 + x1) * (x0s + x1s), 20),
-        (2, 1): (a * (x0s * (3 * y0 + y1) + 2 * xx * (y0 + y1) + x1s * (y0 + 3 * y1)), 60),
-        (1, 2): (a * (y0s * (3 * x0 + x1) + 2 * yy * (x0 + x1) + y1s * (x0 + 3 * x1)), 60),
-        (0, 3): (a * (y0 + y1) * (y0s + y1s), 20),
-    }
-    return {order: value.sum(axis=1) / divisor for order, (value, divisor) in terms.items()}
+    terms = np.empty((len(_MOMENT_ORDERS),) + x.shape)
+    terms[0] = a
+    np.multiply(a, x0 + x1, out=terms[1])
+    np.multiply(a, y0 + y1, out=terms[2])
+    np.multiply(a, x0s + xx + x1s, out=terms[3])
+    np.multiply(a, 2 * (x0 * y0 + x1 * y1) + xy, out=terms[4])
+    np.multiply(a, y0s + yy + y1s, out=terms[5])
+    np.multiply(terms[1], x0s + x1s, out=terms[6])  # a (x0 + x1) (x0^2 + x1^2)
+    np.multiply(a, x0s * (3 * y0 + y1) + 2 * xx * (y0 + y1) + x1s * (y0 + 3 * y1), out=terms[7])
+    np.multiply(a, y0s * (3 * x0 + x1) + 2 * yy * (x0 + x1) + y1s * (x0 + 3 * x1), out=terms[8])
+    np.multiply(terms[2], y0s + y1s, out=terms[9])  # a (y0 + y1) (y0^2 + y1^2)
+    return terms.sum(axis=2) / _MOMENT_DIVISORS
 
 
 def curve_moments(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Hu's seven moment invariants of the card's enclosed region (centred, scale-normalised),
     as sign(h) log10(|h|) (Hu 1962); thin cards (bars) are kept apart by their tiny area."""
-    raw = _polygon_moments(x, y)
-    sign = np.where(raw[(0, 0)] < 0, -1.0, 1.0)  # orientation-independent
-    m = {order: sign * value for order, value in raw.items()}
-    area = np.maximum(m[(0, 0)], 1e-9)
-    cx, cy = m[(1, 0)] / area, m[(0, 1)] / area
-    mu20 = m[(2, 0)] - cx * m[(1, 0)]
-    mu02 = m[(0, 2)] - cy * m[(0, 1)]
-    mu11 = m[(1, 1)] - cx * m[(0, 1)]
-    mu30 = m[(3, 0)] - 3 * cx * m[(2, 0)] + 2 * cx**2 * m[(1, 0)]
-    mu03 = m[(0, 3)] - 3 * cy * m[(0, 2)] + 2 * cy**2 * m[(0, 1)]
-    mu21 = m[(2, 1)] - 2 * cx * m[(1, 1)] - cy * m[(2, 0)] + 2 * cx**2 * m[(0, 1)]
-    mu12 = m[(1, 2)] - 2 * cy * m[(1, 1)] - cx * m[(0, 2)] + 2 * cy**2 * m[(1, 0)]
+    raw = _moment_sums(x, y)
+    m00, m10, m01, m20, m11, m02, m30, m21, m12, m03 = np.where(raw[0] < 0, -1.0, 1.0) * raw  # orientation-independent
+    area = np.maximum(m00, 1e-9)
+    cx, cy = m10 / area, m01 / area
+    mu20 = m20 - cx * m10
+    mu02 = m02 - cy * m01
+    mu11 = m11 - cx * m01
+    mu30 = m30 - 3 * cx * m20 + 2 * cx**2 * m10
+    mu03 = m03 - 3 * cy * m02 + 2 * cy**2 * m01
+    mu21 = m21 - 2 * cx * m11 - cy * m20 + 2 * cx**2 * m01
+    mu12 = m12 - 2 * cy * m11 - cx * m02 + 2 * cy**2 * m10
 
-    def eta(mu, p, q):
-        return mu / area ** (1 + (p + q) / 2)
-
-    n20, n02, n11 = eta(mu20, 2, 0), eta(mu02, 0, 2), eta(mu11, 1, 1)
-    n30, n03, n21, n12 = eta(mu30, 3, 0), eta(mu03, 0, 3), eta(mu21, 2, 1), eta(mu12, 1, 2)
-    h = np.stack([
-        n20 + n02,
-        (n20 - n02) ** 2 + 4 * n11**2,
-        (n30 - 3 * n12) ** 2 + (3 * n21 - n03) ** 2,
-        (n30 + n12) ** 2 + (n21 + n03) ** 2,
-        (n30 - 3 * n12) * (n30 + n12) * ((n30 + n12) ** 2 - 3 * (n21 + n03) ** 2)
-        + (3 * n21 - n03) * (n21 + n03) * (3 * (n30 + n12) ** 2 - (n21 + n03) ** 2),
-        (n20 - n02) * ((n30 + n12) ** 2 - (n21 + n03) ** 2) + 4 * n11 * (n30 + n12) * (n21 + n03),
-        (3 * n21 - n03) * (n30 + n12) * ((n30 + n12) ** 2 - 3 * (n21 + n03) ** 2)
-        - (n30 - 3 * n12) * (n21 + n03) * (3 * (n30 + n12) ** 2 - (n21 + n03) ** 2),
-    ], axis=1)
-    logs = np.sign(h) * np.log10(np.abs(h) + 1e-30)
-    return np.concatenate([np.clip(logs, -30, 30), np.log10(area)[:, None]], axis=1)
+    # eta_pq = mu_pq / area^(1 + (p + q) / 2)
+    second, third = area ** 2.0, area ** 2.5
+    n20, n02, n11 = mu20 / second, mu02 / second, mu11 / second
+    n30, n03, n21, n12 = mu30 / third, mu03 / third, mu21 / third, mu12 / third
+    # the sums and differences Hu's invariants share
+    s30, s03 = n30 + n12, n21 + n03
+    d30, d03 = n30 - 3 * n12, 3 * n21 - n03
+    s30s, s03s = s30**2, s03**2
+    h = np.empty((x.shape[0], 7))
+    h[:, 0] = n20 + n02
+    h[:, 1] = (n20 - n02) ** 2 + 4 * n11**2
+    h[:, 2] = d30**2 + d03**2
+    h[:, 3] = s30s + s03s
+    h[:, 4] = d30 * s30 * (s30s - 3 * s03s) + d03 * s03 * (3 * s30s - s03s)
+    h[:, 5] = (n20 - n02) * (s30s - s03s) + 4 * n11 * s30 * s03
+    h[:, 6] = d03 * s30 * (s30s - 3 * s03s) - d30 * s03 * (3 * s30s - s03s)
+    out = np.empty((x.shape[0], 8))
+    # np.minimum/np.maximum: np.clip's wrappers cost more than the clipping of 7 numbers a card
+    out[:, :7] = np.minimum(np.maximum(np.sign(h) * np.log10(np.abs(h) + 1e-30), -30), 30)
+    out[:, 7] = np.log10(area)
+    return out
 
 
 def freeman_chain_code(x: np.ndarray, y: np.ndarray, grid: int = CHAIN_GRID,
@@ -122,34 +177,47 @@ def freeman_chain_code(x: np.ndarray, y: np.ndarray, grid: int = CHAIN_GRID,
     the curve traced cell to cell, each step one of 8 directions (0 = east, counter-clockwise).
     Features: the direction histogram (8 shares) and the code sampled at ``samples`` points
     along the curve, as (cos, sin) of the direction."""
-    ax, ay = arc_length_resample(x, y, points=8 * grid)
+    return _freeman_chain_code(_Curve(x, y), grid, samples)
+
+
+def _freeman_chain_code(curve: _Curve, grid: int = CHAIN_GRID, samples: int = CHAIN_SAMPLES) -> np.ndarray:
+    ax, ay = curve.resample(8 * grid)
+    rows, points = ax.shape
+    # cells of the resampled curve, closed (first cell repeated at the end)
     cx = np.clip(np.floor(ax * grid), 0, grid - 1).astype(int)
     cy = np.clip(np.floor(ay * grid), 0, grid - 1).astype(int)
-    dx = np.sign(np.diff(np.concatenate([cx, cx[:, :1]], axis=1)))
-    dy = np.sign(np.diff(np.concatenate([cy, cy[:, :1]], axis=1)))
-    moved = (dx != 0) | (dy != 0)
-    direction = np.round(np.arctan2(dy, dx) / (np.pi / 4)).astype(int) % 8
-    histogram = np.stack([np.sum(moved & (direction == d), axis=1) for d in range(8)], axis=1).astype(float)
-    histogram /= np.maximum(histogram.sum(axis=1, keepdims=True), 1.0)
+    cx = np.concatenate([cx, cx[:, :1]], axis=1)
+    cy = np.concatenate([cy, cy[:, :1]], axis=1)
+    step = 3 * np.sign(cy[:, 1:] - cy[:, :-1]) + np.sign(cx[:, 1:] - cx[:, :-1]) + 4
+    direction = _CHAIN_DIRECTION[step]  # 8: no move
+    moved = direction != 8
+    # moves per row and direction in one count (the no-move column 8 dropped)
+    histogram = np.bincount((direction + 9 * np.arange(rows)[:, None]).ravel(),
+                            minlength=9 * rows).reshape(rows, 9)[:, :8]
+    count = histogram.sum(axis=1)
+    histogram = histogram / np.maximum(count[:, None], 1.0)
     # the code at ``samples`` equally spaced ranks among each curve's moves
-    count = moved.sum(axis=1)
     rank = (np.arange(samples)[None, :] * (count[:, None] / samples)).astype(int)
     order = np.argsort(~moved, axis=1, kind="stable")  # positions of the moves first, in order
-    rows = np.arange(x.shape[0])[:, None]
-    codes = np.where(count[:, None] > 0, direction[rows, order[rows, rank]], 0)
-    angle = codes * (np.pi / 4)
-    return np.concatenate([histogram, np.cos(angle), np.sin(angle)], axis=1)
+    index = np.arange(rows)[:, None]
+    codes = np.where(count[:, None] > 0, direction[index, order[index, rank]], 0)
+    return np.concatenate([histogram, _CHAIN_COS[codes], _CHAIN_SIN[codes]], axis=1)
 
 
 def load_line_shares(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """K1, K2 (seed Eq. 35): shares of the curve's length whose normalised load exceeds 0.5 and
     0.25."""
-    xc = np.concatenate([x, x[:, :1]], axis=1)
-    yc = np.concatenate([y, y[:, :1]], axis=1)
-    seg = step_length(np.diff(xc), np.diff(yc))
+    return _load_line_shares(_Curve(x, y))
+
+
+_LOAD_LINES = _constant(np.array([0.5, 0.25])[:, None, None])
+
+
+def _load_line_shares(curve: _Curve) -> np.ndarray:
+    seg, yc = curve.seg, curve.yc
     mid = 0.5 * (yc[:, 1:] + yc[:, :-1])
     total = np.maximum(seg.sum(axis=1), 1e-12)
-    return np.stack([np.sum(seg * (mid > 0.5), axis=1) / total, np.sum(seg * (mid > 0.25), axis=1) / total], axis=1)
+    return (np.sum(seg * (mid > _LOAD_LINES), axis=2) / total).T  # both load lines at once
 
 
 ROUGHNESS_HARMONICS = (20, 45)
@@ -161,8 +229,10 @@ def roughness(y: np.ndarray, cutoffs: tuple[int, ...] = ROUGHNESS_HARMONICS) -> 
     higher cutoff lies above the damped rod modes of a fast-running string."""
     spectrum = np.fft.rfft(y, axis=1)
     kept = np.arange(spectrum.shape[1]) <= np.asarray(cutoffs)[:, None, None]  # (cutoffs, 1, harmonics)
-    residual = y - np.fft.irfft(spectrum * kept, n=y.shape[1], axis=-1)  # (cutoffs, B, n)
-    rms, peak = np.sqrt(np.mean(residual**2, axis=-1)), np.max(np.abs(residual), axis=-1)
+    n = y.shape[1]
+    residual = y - np.fft.irfft(spectrum * kept, n=n, axis=-1)  # (cutoffs, B, n)
+    # the mean of the squares as np.mean computes it (sum, then divide), without its wrappers
+    rms, peak = np.sqrt(np.sum(residual * residual, axis=-1) / n), np.max(np.abs(residual), axis=-1)
     return np.stack([rms, peak], axis=1).reshape(2 * len(cutoffs), -1).T
 
 
@@ -172,19 +242,30 @@ def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
     rows, n = x.shape
     top = np.argmax(x, axis=1)
     down = (np.arange(n)[None, :] > top[:, None]).astype(int)
-    cell = np.clip((x * bins).astype(int), 0, bins - 1) + bins * down + 2 * bins * np.arange(rows)[:, None]
-    sums = np.bincount(cell.ravel(), weights=y.ravel(), minlength=2 * bins * rows).reshape(rows, 2 * bins)
-    counts = np.bincount(cell.ravel(), minlength=2 * bins * rows).reshape(rows, 2 * bins)
-    out = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
-    # bins a sparse card skips take the branch's mean
-    fill = np.nanmean(out.reshape(rows, 2, bins), axis=2).repeat(bins, axis=1)
-    return np.where(np.isnan(out), fill, out)
+    # np.minimum/np.maximum rather than np.clip, whose wrappers cost more than the clipping
+    position_bin = np.minimum(np.maximum((x * bins).astype(int), 0), bins - 1)
+    cell = (position_bin + bins * down + 2 * bins * np.arange(rows)[:, None]).ravel()
+    sums = np.bincount(cell, weights=y.ravel(), minlength=2 * bins * rows).reshape(rows, 2 * bins)
+    counts = np.bincount(cell, minlength=2 * bins * rows).reshape(rows, 2 * bins)
+    filled = counts > 0
+    out = np.where(filled, sums / np.maximum(counts, 1), 0.0)
+    # bins a sparse card skips take the branch's mean over its filled bins: np.nanmean's sum and
+    # count, without its NaN passes (NaN for a branch without samples, as nanmean gives)
+    branch_filled = filled.reshape(rows, 2, bins).sum(axis=2)
+    branch_mean = out.reshape(rows, 2, bins).sum(axis=2) / np.maximum(branch_filled, 1)
+    fill = np.where(branch_filled > 0, branch_mean, np.nan).repeat(bins, axis=1)
+    return np.where(filled, out, fill)
 
 
 def _position_terms(y_relative: np.ndarray) -> np.ndarray:
     """Where the relatively normalised card sits (the DC term of its descriptors): mean, spread
     and range of the relative load."""
-    return np.stack([y_relative.mean(axis=1), y_relative.std(axis=1), y_relative.max(axis=1) - y_relative.min(axis=1)], axis=1)
+    n = y_relative.shape[1]
+    # mean and (population) standard deviation as np.mean and np.std compute them, sharing the mean
+    mean = y_relative.sum(axis=1) / n
+    deviation = y_relative - mean[:, None]
+    spread = np.sqrt(np.sum(deviation * deviation, axis=1) / n)
+    return np.stack([mean, spread, y_relative.max(axis=1) - y_relative.min(axis=1)], axis=1)
 
 
 _SHAPE = {"fd": fourier_descriptors, "cm": curve_moments, "fcc": freeman_chain_code}
@@ -206,16 +287,21 @@ def card_features(
         raise ValueError(f"unknown feature set {kind!r} (known: {', '.join(FEATURE_SETS)})")
     position = np.atleast_2d(np.asarray(position, dtype=float))
     load = np.atleast_2d(np.asarray(load, dtype=float))
-    x, y = direct_normalise(position, load)
+    x = unit_normalise(position)  # Eqs. 30-31; the directly normalised load only where used below
     if kind in _SHAPE:
-        return _SHAPE[kind](x, y)
+        return _SHAPE[kind](x, unit_normalise(load))
     if kind == "shape":
-        return np.concatenate([fourier_descriptors(x, y), curve_moments(x, y), load_line_shares(x, y),
+        y = unit_normalise(load)
+        curve = _Curve(x, y)
+        return np.concatenate([_fourier_descriptors(curve), curve_moments(x, y), _load_line_shares(curve),
                                roughness(y), branch_profile(x, y)], axis=1)
     if static_load_min is None or fluid_load is None:
         raise ValueError(f"feature set {kind!r} needs the well's static_load_min and fluid_load")
     yr = relative_normalise(load, static_load_min, fluid_load)
-    shape = _SHAPE[kind[1:]](x, yr)
-    return np.concatenate(
-        [shape, load_line_shares(x, yr), _position_terms(yr), roughness(yr), branch_profile(x, yr)], axis=1
-    )
+    if kind == "icm":
+        shape, shares = curve_moments(x, yr), load_line_shares(x, yr)
+    else:  # the resampling and K1, K2 walk the same closed curve
+        curve = _Curve(x, yr)
+        shape = (_fourier_descriptors if kind == "ifd" else _freeman_chain_code)(curve)
+        shares = _load_line_shares(curve)
+    return np.concatenate([shape, shares, _position_terms(yr), roughness(yr), branch_profile(x, yr)], axis=1)
