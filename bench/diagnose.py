@@ -6,10 +6,12 @@ The card load and the baseline alternate ``--repeats`` times; the figures are me
 repeats (each repeat's ratio is against the baseline measured right after it). The baseline's
 own p99 shows the machine's scheduling stalls, which no request can avoid. ``repost_per_second``
 is the rate of re-posted card ids, answered from the store without a diagnosis: the intake's
-own floor (HTTP, body parsing, batcher, Redis).
+own floor (HTTP, body parsing, batcher, Redis). ``many_wells`` is the SCADA case: the same load
+spread over ``--wells`` wells, each with its own model (copies of the trained one), so a batch
+holds cards of many wells.
 Prints one JSON object as its last line.
 
-    .venv/bin/python bench/diagnose.py [--seconds 12] [--repeats 3]
+    .venv/bin/python bench/diagnose.py [--seconds 12] [--repeats 3] [--wells 16]
 """
 
 from __future__ import annotations
@@ -19,13 +21,16 @@ import asyncio
 import json
 import os
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import httpx
 import numpy as np
 
 from _stack import ROOT, stack
 
+from modelstore import ModelStore  # noqa: E402
 from rodpump.conditions import CONDITION_IDS  # noqa: E402
 from rodpump.dataset import measure  # noqa: E402
 from rodpump.solver import simulate_conditions  # noqa: E402
@@ -90,13 +95,14 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=12.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--wells", type=int, default=16)
     args = parser.parse_args()
     well_data = json.loads((ROOT / "examples" / "wells" / "seed_well_01.json").read_text())
     well = well_from_dict(well_data)
     card_bodies = cards(well)
     cpus = sorted(os.sched_getaffinity(0))
     api_cpu, load_cpu = (cpus[0], cpus[1]) if len(cpus) > 1 else (None, None)
-    with stack(workers=1, api_cpu=api_cpu) as url:
+    with tempfile.TemporaryDirectory() as models, stack(workers=1, api_cpu=api_cpu, model_dir=Path(models)) as url:
         if load_cpu is not None:
             os.sched_setaffinity(0, {load_cpu})
         with httpx.Client(base_url=url, timeout=120) as http:
@@ -122,6 +128,17 @@ def main() -> None:
                 http.post(f"/v1/wells/{WELL_ID}/cards", json=body).raise_for_status()
             reposts = [request_bytes("POST", f"/v1/wells/{WELL_ID}/cards", c, host) for c in stored]
             repost_latencies, _ = asyncio.run(load(host, int(port), reposts, min(args.seconds, 10.0)))
+            # many wells: copies of the well and its model
+            store = ModelStore(models)
+            trained = store.load(WELL_ID, model)
+            wells = [f"{WELL_ID}-{k}" for k in range(args.wells)]
+            for well_id in wells:
+                http.put(f"/v1/wells/{well_id}", json=well_data).raise_for_status()
+                copy = store.write_version(well_id, trained.onnx_path.read_bytes(), {**trained.meta, "well_id": well_id})
+                store.activate(well_id, copy.version)
+            spread = [request_bytes("POST", f"/v1/wells/{wells[i % len(wells)]}/cards", card_bodies[i % len(card_bodies)],
+                                    host) for i in range(len(wells) * len(card_bodies))]
+            many_latencies, many_errors = asyncio.run(load(host, int(port), spread, min(args.seconds, 10.0)))
             batch = {"cards": [{"well_id": WELL_ID, **card_bodies[i % len(card_bodies)]} for i in range(1000)]}
             batch_times = []
             for _ in range(3):
@@ -142,6 +159,8 @@ def main() -> None:
         "batch_1000_seconds": round(statistics.median(batch_times), 3),
         "baseline_p99_ms": median("p99_ms", baseline=True),
         "repost_per_second": summary(repost_latencies, min(args.seconds, 10.0), 0)["per_second"],
+        "many_wells": {"wells": args.wells, **{k: v for k, v in summary(many_latencies, min(args.seconds, 10.0),
+                                                                         many_errors).items() if k != "requests"}},
         "runs": [{k: r[k] for k in ("per_second", "p50_ms", "p90_ms", "p99_ms", "max_ms")}
                  | {"baseline_per_second": r["baseline"]["per_second"], "baseline_p99_ms": r["baseline"]["p99_ms"]}
                  for r in runs],

@@ -325,10 +325,11 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     return np.where(high > 1, relative - high + 1, relative)
 
 
-def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> list[list[str]]:
+def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None) -> list[list[str]]:
     """Flags for usable but suspicious cards: ``few_points`` (< 100: a computed downhole card
     distorts), ``not_closed`` (end far from start), ``stroke_mismatch`` (more than 15 % off the
-    well's stroke [m]), ``load_offset_suspected`` (minimum load below zero)."""
+    well's stroke), ``load_offset_suspected`` (minimum load below zero). ``stroke_length`` [m]:
+    the well's, one for all cards or one per card (NaN where no well is known)."""
     x, f, n = cards.position, cards.load, cards.lengths
     starts = cards.starts
     last = starts + n - 1
@@ -344,7 +345,9 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | None = None) -> 
     flags = {
         "few_points": n < 100,
         "not_closed": gap > np.maximum(5 * step, 0.05),
-        "stroke_mismatch": (np.abs(span_x / stroke_length - 1) > 0.15) if stroke_length else np.zeros(len(n), bool),
+        # NaN (a card of no known well) fails the comparison: not flagged
+        "stroke_mismatch": (np.abs(span_x / stroke_length - 1) > 0.15) if stroke_length is not None
+        else np.zeros(len(n), bool),
         "load_offset_suspected": low_f < 0,
     }
     raised = [flag.tolist() for flag in flags.values()]  # Python bools: no numpy scalar per card and flag

@@ -25,12 +25,15 @@ LOAD_FACTORS = {unit: UNITS["force"][unit.lower()] for unit in ("N", "kN", "lbf"
 
 @dataclass
 class CheckedCards:
-    """The usable cards of one group, in SI units: as measured (end to end, ``measured``),
-    prepared for features (``position`` [m], ``load`` [N], (B, PREPARED_POINTS)), and flagged."""
+    """The usable cards of a batch, in SI units: as measured (end to end, ``measured``),
+    prepared for features (``position`` [m], ``load`` [N], (B, PREPARED_POINTS)), and flagged;
+    with, per card, its well (None for a card of no well) and when its request arrived."""
 
     card_ids: list[str]
+    well_ids: list[str | None]
     measured: MeasuredCards
     measured_at: list[datetime]
+    received: list[datetime]
     position: np.ndarray
     load: np.ndarray
     quality: list[list[str]]
@@ -39,77 +42,109 @@ class CheckedCards:
         return len(self.card_ids)
 
 
-def check_cards(cards: list, stroke_length: float | None, received: datetime
+def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: list[datetime]
                 ) -> tuple[CheckedCards, list[ApiError | None]]:
     """Validate all ``cards`` at once (a CardError becomes a 422 naming the field), convert them
-    to SI, prepare and flag the usable ones. Returns those and, per card, None or its error."""
+    to SI, prepare and flag the usable ones; ``wells`` maps each card's well id to its Well.
+    Returns those and, per card, None or its error."""
     measured, card_errors = measured_cards(
         [c.position for c in cards], [c.load for c in cards], [c.time for c in cards],
         np.array([POSITION_FACTORS[c.position_unit] for c in cards]),
         np.array([LOAD_FACTORS[c.load_unit] for c in cards]),
     )
-    usable = [c for c, e in zip(cards, card_errors) if e is None]
+    usable = [k for k, e in enumerate(card_errors) if e is None]
     errors = [None if e is None else ApiError(422, "invalid_card", str(e), e.field) for e in card_errors]
     stamps = []
-    for card in usable:
-        stamp = card.measured_at or received
+    for k in usable:
+        stamp = cards[k].measured_at or received[k]
         stamps.append(stamp.replace(tzinfo=timezone.utc) if stamp.tzinfo is None else stamp)
+    usable_wells = [well_ids[k] for k in usable]
+    strokes = np.array([np.nan if w is None else wells[w].stroke_length for w in usable_wells])
     position, load = prepare_cards(measured, PREPARED_POINTS) if usable else (np.empty((0, PREPARED_POINTS)),) * 2
     checked = CheckedCards(
-        card_ids=[c.card_id or uuid.uuid4().hex for c in usable], measured=measured, measured_at=stamps,
-        position=position, load=load, quality=card_qualities(measured, stroke_length) if usable else [],
+        card_ids=[cards[k].card_id or uuid.uuid4().hex for k in usable], well_ids=usable_wells, measured=measured,
+        measured_at=stamps, received=[received[k] for k in usable], position=position, load=load,
+        quality=card_qualities(measured, strokes) if usable else [],
     )
     return checked, errors
 
 
-def classify(model: LoadedModel, cards: CheckedCards) -> list[tuple[str, dict[str, float]]]:
-    """One feature matrix and one ONNX call for all ``cards`` (same model)."""
+def servable(model: LoadedModel) -> LoadedModel:
+    """``model``, if this service computes the features it was trained on."""
     meta = model.meta
     if meta.get("feature_version") != FEATURE_VERSION:
         raise ApiError(503, "model_outdated", f"model {model.name}/{model.version} was trained on feature "
                        f"version {meta.get('feature_version')}, this service computes {FEATURE_VERSION}")
-    features = card_features(meta["feature_set"], cards.position, cards.load, **meta.get("static_loads", {}))
-    labels, probabilities = model.predict(features)
-    classes = meta.get("classes", list(CONDITION_IDS))
-    return [(classes[label], dict(zip(classes, row)))
-            for label, row in zip(labels.tolist(), np.round(probabilities.astype(float), 5).tolist())]
+    return model
 
 
-def analyses(cards: CheckedCards, well) -> list[dict | None]:
-    """The card quantities of every diagnosis answer, for a group of one well's cards at once
-    (the downhole card itself is in the card's detail view, not in each answer)."""
-    if well is None:
-        return [None] * len(cards)
-    columns = {k: np.round(v, 4).tolist() for k, v in card_analyses(cards.position, cards.load, well).items()}
-    return [dict(zip(columns, row)) for row in zip(*columns.values())]
+def _groups(keys: list) -> dict:
+    """Row indices per distinct key, in first-seen order."""
+    rows: dict = {}
+    for k, key in enumerate(keys):
+        rows.setdefault(key, []).append(k)
+    return rows
 
 
-def records(cards: CheckedCards, well_id: str | None, model: LoadedModel, results: list, analyses: list,
-            started: float, received: datetime) -> list[dict]:
-    """The stored diagnoses of ``cards``, each with its card as measured (SI)."""
+def classify(models: list[LoadedModel], cards: CheckedCards) -> list[tuple[str, dict[str, float]]]:
+    """Each card's condition and probabilities by its model (``models``, one per card): one
+    feature matrix per feature set (each card with its own well's static loads) and one ONNX
+    call per model."""
+    out: list = [None] * len(cards)
+    for feature_set, rows in _groups([m.meta["feature_set"] for m in models]).items():
+        static = [models[k].meta.get("static_loads", {}) for k in rows]
+        loads = {name: np.array([s[name] for s in static]) for name in static[0]}
+        features = card_features(feature_set, cards.position[rows], cards.load[rows], **loads)
+        for members in _groups([id(models[k]) for k in rows]).values():
+            model = models[rows[members[0]]]
+            labels, probabilities = model.predict(features[members])
+            classes = model.meta.get("classes", list(CONDITION_IDS))
+            for j, label, row in zip(members, labels.tolist(), np.round(probabilities.astype(float), 5).tolist()):
+                out[rows[j]] = (classes[label], dict(zip(classes, row)))
+    return out
+
+
+def analyses(cards: CheckedCards, wells: dict) -> list[dict | None]:
+    """The card quantities of every diagnosis answer (None for a card of no well), computed for
+    each well's cards at once (the downhole card itself is in the card's detail view, not in
+    each answer)."""
+    out: list = [None] * len(cards)
+    for well_id, rows in _groups(cards.well_ids).items():
+        if well_id is None:
+            continue
+        columns = {k: np.round(v, 4).tolist()
+                   for k, v in card_analyses(cards.position[rows], cards.load[rows], wells[well_id]).items()}
+        for k, row in zip(rows, zip(*columns.values())):
+            out[k] = dict(zip(columns, row))
+    return out
+
+
+def records(cards: CheckedCards, models: list[LoadedModel], results: list, analyses: list,
+            started: list[float]) -> list[dict]:
+    """The stored diagnoses of ``cards``, each with its card as measured (SI); ``started``: when
+    each card's request arrived (perf_counter [s])."""
     position = np.round(cards.measured.position, 5)
     load = np.round(cards.measured.load, 2)
     starts, lengths = cards.measured.starts, cards.measured.lengths
-    received_at = received.isoformat().replace("+00:00", "Z")
-    latency_ms = round(1e3 * (time.perf_counter() - started), 3)
+    now = time.perf_counter()
     out = []
     for k, ((condition_id, probabilities), analysis) in enumerate(zip(results, analyses)):
         span = slice(starts[k], starts[k] + lengths[k])
         measured_at = cards.measured_at[k]
         out.append({
             "card_id": cards.card_ids[k],
-            "well_id": well_id,
+            "well_id": cards.well_ids[k],
             "condition": condition_id,
             "condition_name": condition(condition_id).name,
             "probabilities": probabilities,
-            "model": model.label,
-            "feature_set": model.meta["feature_set"],
+            "model": models[k].label,
+            "feature_set": models[k].meta["feature_set"],
             "quality": cards.quality[k],
             "analysis": analysis,
             "measured_at": measured_at.isoformat().replace("+00:00", "Z"),
             "measured_at_epoch": measured_at.timestamp(),
-            "received_at": received_at,
-            "latency_ms": latency_ms,
+            "received_at": cards.received[k].isoformat().replace("+00:00", "Z"),
+            "latency_ms": round(1e3 * (now - started[k]), 3),
             "card": {"position_m": position[span], "load_n": load[span], "time_s": cards.measured.time[k]},
         })
     return out

@@ -176,58 +176,59 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 # Card intake
 
 
-def _diagnose_group(registry, well_id, well, cards, known, started, received) -> tuple[list, list[dict]]:
-    """Diagnose the cards of one well (or of no well when ``well_id`` is None). Returns, per
-    card, the stored answer (a re-post found in ``known``), an ApiError, or None for a new
-    diagnosis; and the records of the new diagnoses, in order."""
-    results: list = [None] * len(cards)
-    for i, card in enumerate(cards):
-        if card.card_id and (well_id, card.card_id) in known:
-            results[i] = diagnosis.public(known[well_id, card.card_id], stored=False)
-    fresh = [i for i, r in enumerate(results) if r is None]
-    checked, errors = diagnosis.check_cards([cards[i] for i in fresh],
-                                            None if well is None else well.stroke_length, received)
-    for i, error in zip(fresh, errors):
-        results[i] = error
-    if not len(checked):
-        return results, []
-    model = registry.fleet() if well_id is None else registry.for_well(well_id)
-    classified = diagnosis.classify(model, checked)
-    quantities = diagnosis.analyses(checked, well)
-    return results, diagnosis.records(checked, well_id, model, classified, quantities, started, received)
+def _models(registry, well_ids) -> dict:
+    """Each well's servable model (the fleet model for None and for wells without their own),
+    or the ApiError that keeps its cards from being diagnosed: one well's broken model fails
+    its own cards, not the batch."""
+    models: dict = {}
+    for well_id in well_ids:
+        try:
+            models[well_id] = diagnosis.servable(registry.fleet() if well_id is None else registry.for_well(well_id))
+        except ApiError as exc:
+            models[well_id] = exc
+    return models
 
 
 def diagnose_submitted(redis, registry, settings, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
     (well_id or None, card, started, received); returns a result dict or an exception per item.
-    Whatever the number of wells, the batch costs three Redis round trips: the wells, the
-    re-posted card ids, and the new records."""
+
+    The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
+    feature matrix per feature set, one ONNX call per model, the card quantities per well, and
+    three Redis round trips (the wells, the re-posted card ids, the new records)."""
     results: list = [None] * len(items)
-    groups: dict = {}
-    for i, (well_id, *_rest) in enumerate(items):
-        groups.setdefault(well_id, []).append(i)
-    registered = [w for w in groups if w is not None]
+    registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
     wells = store.get_wells(redis, registered) if registered else {}
-    known = card_store.existing(redis, [(w, items[i][1].card_id) for w in registered if wells[w] is not None
-                                        for i in groups[w] if items[i][1].card_id])
-    new: list[tuple[int, dict]] = []  # (item, record) of each new diagnosis
-    for well_id, members in groups.items():
+    known = card_store.existing(redis, [(w, card.card_id) for w, card, *_ in items
+                                        if w is not None and wells[w] is not None and card.card_id])
+    for i, (well_id, card, *_) in enumerate(items):
         if well_id is not None and wells[well_id] is None:
-            for i in members:
-                results[i] = NotFound("well", well_id)
-            continue
-        outcome, records = _diagnose_group(registry, well_id, wells.get(well_id), [items[i][1] for i in members],
-                                           known, min(items[i][2] for i in members), items[members[0]][3])
-        for i, r in zip(members, outcome):
-            results[i] = r
-        new += zip((i for i, r in zip(members, outcome) if r is None), records)
+            results[i] = NotFound("well", well_id)
+        elif card.card_id and (well_id, card.card_id) in known:
+            results[i] = diagnosis.public(known[well_id, card.card_id], stored=False)
+    models = _models(registry, dict.fromkeys(w for i, (w, *_) in enumerate(items) if results[i] is None))
+    for i, (well_id, *_) in enumerate(items):
+        if results[i] is None and isinstance(models[well_id], ApiError):
+            results[i] = models[well_id]
+    fresh = [i for i, r in enumerate(results) if r is None]
+    if not fresh:
+        return results
+    checked, errors = diagnosis.check_cards([items[i][1] for i in fresh], [items[i][0] for i in fresh], wells,
+                                            [items[i][3] for i in fresh])
+    for i, error in zip(fresh, errors):
+        results[i] = error
+    todo = [i for i, error in zip(fresh, errors) if error is None]
+    card_models = [models[items[i][0]] for i in todo]
+    classified = diagnosis.classify(card_models, checked)
+    quantities = diagnosis.analyses(checked, wells)
+    new = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
     # cards of no well (POST /v1/diagnose) are answered, not stored
-    to_store = [(i, r) for i, r in new if r["well_id"] is not None]
+    to_store = [(i, r) for i, r in zip(todo, new) if r["well_id"] is not None]
     created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit) if to_store else []
     lost = {i for (i, _), is_new in zip(to_store, created) if not is_new}
     # each answer's latency is its own, from when its request arrived
     now = time.perf_counter()
-    for i, record in new:
+    for i, record in zip(todo, new):
         if i in lost:  # a concurrent post of the same card_id won: answer with what is stored
             results[i] = diagnosis.public(card_store.get(redis, record["well_id"], record["card_id"]), stored=False)
         else:

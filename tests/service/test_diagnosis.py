@@ -130,6 +130,25 @@ def test_card_ids_are_per_well_within_one_batch(http, trained):
         assert detail.status_code == 200 and detail.json()["well_id"] == well_id
 
 
+def test_a_broken_model_fails_its_own_wells_cards_only(http, trained, model_dir):
+    from modelstore import ModelStore
+
+    well, _, _ = trained
+    store = ModelStore(model_dir)
+    current = store.load(WELL_ID, store.active_version(WELL_ID))
+    assert http.put("/v1/wells/diag-outdated", json=json.loads(WELL_01)).status_code in (200, 201)
+    outdated = store.write_version("diag-outdated", current.onnx_path.read_bytes(),
+                                   {**current.meta, "feature_version": "0"})
+    store.activate("diag-outdated", outdated.version)
+    cards = measured_cards(well, ["normal", "rod_parting"])
+    items = [{"well_id": "diag-outdated", **cards[0]}, {"well_id": WELL_ID, **cards[1]}]
+    results = http.post("/v1/cards:batch", json={"cards": items}).json()["results"]
+    assert results[0]["error"]["code"] == "model_outdated"
+    assert results[1]["condition"] == "rod_parting"
+    single = http.post("/v1/wells/diag-outdated/cards", json=cards[0])
+    assert single.status_code == 503 and single.json()["error"]["code"] == "model_outdated"
+
+
 def test_diagnose_without_a_well_uses_the_fleet_model(http, trained):
     well, _, _ = trained
     body = http.post("/v1/diagnose", json=measured_cards(well, ["insufficient_liquid"])[0]).json()
