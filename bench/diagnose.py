@@ -138,6 +138,7 @@ def main() -> None:
                 store.activate(well_id, copy.version)
             spread = [request_bytes("POST", f"/v1/wells/{wells[i % len(wells)]}/cards", card_bodies[i % len(card_bodies)],
                                     host) for i in range(len(wells) * len(card_bodies))]
+            asyncio.run(load(host, int(port), spread, 2.0))  # warm-up: each well's ONNX session loaded
             many_latencies, many_errors = asyncio.run(load(host, int(port), spread, min(args.seconds, 10.0)))
             batch = {"cards": [{"well_id": WELL_ID, **card_bodies[i % len(card_bodies)]} for i in range(1000)]}
             batch_times = []

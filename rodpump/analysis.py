@@ -9,6 +9,7 @@ the damped wave equation for each harmonic, the static buoyant weight by the mea
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,40 +63,54 @@ def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: fl
     load = np.asarray(load, dtype=float)
     single = position.ndim == 1
     position, load = np.atleast_2d(position), np.atleast_2d(load)
+    card = _downhole(position, load, [well], np.zeros(position.shape[0], dtype=int),
+                     np.array([well.period if period is None else period]), harmonics, viscosity)
+    if single:
+        return DownholeCard(card.position[0], card.load[0], float(card.gross_stroke[0]))
+    return card
+
+
+def _downhole(position: np.ndarray, load: np.ndarray, wells: list[Well], well_of_card: np.ndarray,
+              periods: np.ndarray, harmonics: int, viscosity: float | None) -> DownholeCard:
+    """:func:`downhole_card` of cards (B, n) each under its own well, ``wells[well_of_card[b]]``,
+    with stroke ``periods`` [s] per well: all tapers of all wells carried in one pass."""
     n = position.shape[1]
-    period = well.period if period is None else period
     keep = min(harmonics, n // 2)
     # the downward displacement of the polished rod and its load in one transform, only the
     # harmonics carried down kept (irfft below takes the dropped ones as zero)
     U, F = np.fft.rfft(np.stack([-position, load]), axis=-1)[..., :keep + 1] / n
-    ch, sh, EA_lam = _transfer_terms(well, keep, period, viscosity)
-    for i, taper in enumerate(well.rods):
-        U_next = U[:, 1:] * ch[i] + F[:, 1:] * sh[i] / EA_lam[i]
-        F_next = EA_lam[i] * U[:, 1:] * sh[i] + F[:, 1:] * ch[i]
+    strings = _rod_strings(wells, keep, periods, viscosity)
+    ch, sh, EA_lam, length, EA, buoyant = (term[well_of_card] for term in strings)
+    for t in range(length.shape[1]):  # taper by taper down the strings
+        U_next = U[:, 1:] * ch[:, t] + F[:, 1:] * sh[:, t] / EA_lam[:, t]
+        F_next = EA_lam[:, t] * U[:, 1:] * sh[:, t] + F[:, 1:] * ch[:, t]
         U[:, 1:], F[:, 1:] = U_next, F_next
-        ea = taper.youngs_modulus * taper.area
-        buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
-        U[:, 0] += (F[:, 0] - buoyant / 2) * taper.length / ea  # static stretch of the taper
-        F[:, 0] -= buoyant
+        U[:, 0] += (F[:, 0] - buoyant[:, t] / 2) * length[:, t] / EA[:, t]  # static stretch of the taper
+        F[:, 0] -= buoyant[:, t]
     u_pump, pump_load = np.fft.irfft(np.stack([U, F]) * n, n=n, axis=-1)
     plunger = -(u_pump - u_pump.max(axis=1, keepdims=True))  # height above the lowest point
     stroke = plunger.max(axis=1) - plunger.min(axis=1)  # np.ptp without its wrappers
-    if single:
-        return DownholeCard(plunger[0], pump_load[0], float(stroke[0]))
     return DownholeCard(plunger, pump_load, stroke)
 
 
-def _transfer_terms(well: Well, harmonics: int, period: float, viscosity: float | None):
-    """cosh(lambda L), sinh(lambda L) and EA lambda [N/m] of each taper (rows) for harmonics
-    1 .. ``harmonics`` (columns) of a stroke of ``period`` [s] (:func:`downhole_card`), all
-    tapers at once."""
-    omega = (2 * np.pi * np.arange(harmonics + 1) / period)[1:]
-    tapers = well.rods
-    c = damping_per_taper(well, viscosity)[:, None]
-    EA = np.array([t.youngs_modulus * t.area for t in tapers])[:, None]
-    length = np.array([t.length for t in tapers])[:, None]
-    lam = np.sqrt((-(omega**2) + 1j * omega * c) / np.array([t.wave_speed**2 for t in tapers])[:, None])
-    return np.cosh(lam * length), np.sinh(lam * length), EA * lam
+def _rod_strings(wells: list[Well], harmonics: int, periods: np.ndarray, viscosity: float | None):
+    """The tapers of each well's rod string (rows) for :func:`_downhole`, padded to the longest
+    string with tapers of zero length (cosh 0 = 1, sinh 0 = 0: they carry U and F through
+    unchanged): cosh(lambda L), sinh(lambda L), EA lambda [N/m] for harmonics 1 .. ``harmonics``
+    of a stroke of ``periods`` [s] (W, T, K); length L [m], EA [N], buoyant weight [N] (W, T)."""
+    shape = (len(wells), max(len(w.rods) for w in wells))
+    length, damping, buoyant = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    EA, wave_speed = np.ones(shape), np.ones(shape)
+    for i, well in enumerate(wells):
+        damping[i, :len(well.rods)] = damping_per_taper(well, viscosity)
+        for j, taper in enumerate(well.rods):
+            length[i, j], wave_speed[i, j] = taper.length, taper.wave_speed
+            EA[i, j] = taper.youngs_modulus * taper.area
+            buoyant[i, j] = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
+    omega = (2 * np.pi * np.arange(harmonics + 1) / periods[:, None])[:, None, 1:]  # (W, 1, K)
+    lam = np.sqrt((-(omega**2) + 1j * omega * damping[..., None]) / wave_speed[..., None] ** 2)
+    lam_length = lam * length[..., None]
+    return np.cosh(lam_length), np.sinh(lam_length), EA[..., None] * lam, length, EA, buoyant
 
 
 def _percentiles(values: np.ndarray, shares) -> list[np.ndarray]:
@@ -146,29 +161,39 @@ def pump_displacement(well: Well, plunger_stroke):
     return 1440.0 * well.strokes_per_minute * well.pump.plunger_area * plunger_stroke
 
 
-def card_analyses(positions: np.ndarray, loads: np.ndarray, well: Well) -> dict[str, np.ndarray]:
+def card_analyses(positions: np.ndarray, loads: np.ndarray, well: Well | Sequence[Well]) -> dict[str, np.ndarray]:
     """The card quantities a diagnosis answer carries, for cards (B, n) at equal time steps over
-    one stroke: one array (B,) per quantity, keyed in SI with the unit as suffix."""
+    one stroke under ``well`` (one for all cards, or one per card): one array (B,) per quantity,
+    keyed in SI with the unit as suffix."""
     return _analyses(positions, loads, well)[0]
 
 
-def _analyses(positions, loads, well: Well) -> tuple[dict[str, np.ndarray], DownholeCard]:
+def _analyses(positions, loads, well: Well | Sequence[Well]) -> tuple[dict[str, np.ndarray], DownholeCard]:
     positions, loads = np.atleast_2d(positions), np.atleast_2d(loads)
     rows = loads.shape[0]
-    f_smax, f_smin = static_load_lines(well)
-    pump = downhole_card(positions, loads, well)
+    if isinstance(well, Well):
+        wells, well_of_card = [well], np.zeros(rows, dtype=int)
+    else:  # each distinct well once, in order of first appearance
+        distinct = {id(w): w for w in well}
+        position_of = {key: p for p, key in enumerate(distinct)}
+        wells, well_of_card = list(distinct.values()), np.array([position_of[id(w)] for w in well], dtype=int)
+    pump = _downhole(positions, loads, wells, well_of_card, np.array([w.period for w in wells]), HARMONICS, None)
     fill = _fillage(pump.position, pump.load, pump.position.min(axis=1), pump.gross_stroke)
     effective = fill * pump.gross_stroke
+    f_smax, f_smin = (np.array(line)[well_of_card] for line in zip(*(static_load_lines(w) for w in wells)))
+    # the liquid rate of each card's well per metre of plunger stroke [m3/d/m], and its stroke [m]
+    rate_per_metre = np.array([pump_displacement(w, 1.0) for w in wells])[well_of_card]
+    stroke_length = np.array([w.stroke_length for w in wells])[well_of_card]
     return {
-        "static_load_max_n": np.full(rows, f_smax),
-        "static_load_min_n": np.full(rows, f_smin),
+        "static_load_max_n": f_smax,
+        "static_load_min_n": f_smin,
         "polished_rod_load_max_n": loads.max(axis=1),
         "polished_rod_load_min_n": loads.min(axis=1),
         "gross_plunger_stroke_m": pump.gross_stroke,
         "effective_plunger_stroke_m": effective,
         "pump_fillage": fill,
-        "theoretical_displacement_m3_per_day": np.full(rows, pump_displacement(well, well.stroke_length)),
-        "liquid_rate_estimate_m3_per_day": pump_displacement(well, effective),
+        "theoretical_displacement_m3_per_day": rate_per_metre * stroke_length,
+        "liquid_rate_estimate_m3_per_day": rate_per_metre * effective,
     }, pump
 
 

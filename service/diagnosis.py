@@ -105,15 +105,14 @@ def classify(models: list[LoadedModel], cards: CheckedCards) -> list[tuple[str, 
 
 
 def analyses(cards: CheckedCards, wells: dict) -> list[dict | None]:
-    """The card quantities of every diagnosis answer (None for a card of no well), computed for
-    each well's cards at once (the downhole card itself is in the card's detail view, not in
-    each answer)."""
+    """The card quantities of every diagnosis answer (None for a card of no well), for all cards
+    at once, each under its own well (the downhole card itself is in the card's detail view,
+    not in each answer)."""
     out: list = [None] * len(cards)
-    for well_id, rows in _groups(cards.well_ids).items():
-        if well_id is None:
-            continue
-        columns = {k: np.round(v, 4).tolist()
-                   for k, v in card_analyses(cards.position[rows], cards.load[rows], wells[well_id]).items()}
+    rows = [k for k, w in enumerate(cards.well_ids) if w is not None]
+    if rows:
+        columns = {k: np.round(v, 4).tolist() for k, v in card_analyses(
+            cards.position[rows], cards.load[rows], [wells[cards.well_ids[k]] for k in rows]).items()}
         for k, row in zip(rows, zip(*columns.values())):
             out[k] = dict(zip(columns, row))
     return out

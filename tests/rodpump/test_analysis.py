@@ -40,3 +40,27 @@ def test_full_pump_and_analysis_record(well_1):
     assert analysis["gross_plunger_stroke_m"] == pytest.approx(r.plunger_stroke[0], rel=0.01)
     assert analysis["liquid_rate_estimate_m3_per_day"] == pytest.approx(r.liquid_rate[0], rel=0.03)
     assert analysis["theoretical_displacement_m3_per_day"] > analysis["liquid_rate_estimate_m3_per_day"]
+
+
+def test_cards_of_many_wells_in_one_call():
+    """Each card under its own well, strings of two and three tapers mixed: the same quantities,
+    bit for bit, as one call per well; a taper split in two halves is the same string."""
+    from dataclasses import replace
+
+    from rodpump.analysis import card_analyses
+
+    two = load_example("seed_well_01")
+    top, bottom = two.rods
+    three = replace(two, rods=(top, replace(bottom, length=bottom.length / 2), replace(bottom, length=bottom.length / 2)))
+    other = load_example("rp11l_example")
+    r1 = simulate_conditions(two, ["normal", "gas_influence"], 0.5, points=200)
+    r2 = simulate_conditions(other, ["insufficient_liquid"], 0.5, points=200)
+    positions = np.vstack([r1.position[0], r2.position[0], r1.position[1], r1.position[0]])
+    loads = np.vstack([r1.load[0], r2.load[0], r1.load[1], r1.load[0]])
+    wells = [two, other, two, three]
+    mixed = card_analyses(positions, loads, wells)
+    for k, well in enumerate(wells[:3]):
+        alone = card_analyses(positions[k:k + 1], loads[k:k + 1], well)
+        assert {q: v[0] for q, v in alone.items()} == {q: v[k] for q, v in mixed.items()}
+    for quantity, value in mixed.items():
+        assert value[3] == pytest.approx(value[0], rel=1e-9), quantity
