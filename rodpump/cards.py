@@ -329,12 +329,14 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     """Flags for usable but suspicious cards: ``few_points`` (< 100: a computed downhole card
     distorts), ``not_closed`` (end far from start), ``stroke_mismatch`` (more than 15 % off the
     well's stroke), ``load_offset_suspected`` (minimum load below zero). ``stroke_length`` [m]:
-    the well's, one for all cards or one per card (NaN where no well is known)."""
+    the well's, one for all cards or one per card (None, 0 or NaN where none is known)."""
     x, f, n = cards.position, cards.load, cards.lengths
     starts = cards.starts
     last = starts + n - 1
     (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
     span_x, span_f = high_x - low_x, high_f - low_f
+    stroke = np.asarray(np.nan if stroke_length is None else stroke_length, dtype=float)
+    stroke = np.where(stroke > 0, stroke, np.nan)  # None, 0 or NaN: none to compare with, never flagged
     # a closed card's last point is about one step from its first (mean step of the unit square)
     steps = np.zeros(x.size)  # the step after each sample; none after the last one
     steps[:-1] = step_length((x[1:] - x[:-1]) / np.repeat(span_x, n)[:-1],
@@ -346,8 +348,7 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
         "few_points": n < 100,
         "not_closed": gap > np.maximum(5 * step, 0.05),
         # NaN (a card of no known well) fails the comparison: not flagged
-        "stroke_mismatch": (np.abs(span_x / stroke_length - 1) > 0.15) if stroke_length is not None
-        else np.zeros(len(n), bool),
+        "stroke_mismatch": np.abs(span_x / stroke - 1) > 0.15,
         "load_offset_suspected": low_f < 0,
     }
     raised = [flag.tolist() for flag in flags.values()]  # Python bools: no numpy scalar per card and flag

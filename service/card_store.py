@@ -38,7 +38,8 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
             # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
             pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]),
                                  orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY), "NX")
-            by_well.setdefault(r["well_id"], {})[r["card_id"]] = r["measured_at_epoch"]
+            # the first of a card_id posted twice keeps its place, as SET NX keeps its record
+            by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
         for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place
             pipe.zadd(index_key(well_id), scores, nx=True)
             pipe.zcard(index_key(well_id))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 import uuid
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ from rodpump.wells import UNITS
 
 from .errors import ApiError
 from .registry import LoadedModel
+
+log = logging.getLogger("rodpump.service")
 
 PREPARED_POINTS = 200  # as the training sets (rodpump.dataset.PREPARED_POINTS)
 POSITION_FACTORS = {unit: UNITS["length"][unit] for unit in ("m", "mm", "cm", "in", "ft")}
@@ -86,18 +89,31 @@ def _groups(keys: list) -> dict:
     return rows
 
 
-def classify(models: list[LoadedModel], cards: CheckedCards) -> list[tuple[str, dict[str, float]]]:
-    """Each card's condition and probabilities by its model (``models``, one per card): one
-    feature matrix per feature set (each card with its own well's static loads) and one ONNX
-    call per model."""
-    out: list = [None] * len(cards)
-    for feature_set, rows in _groups([m.meta["feature_set"] for m in models]).items():
-        static = [models[k].meta.get("static_loads", {}) for k in rows]
-        loads = {name: np.array([s[name] for s in static]) for name in static[0]}
+def classify(models: list, cards: CheckedCards) -> list:
+    """Each card's (condition, probabilities) by its model (``models``, one per card: a
+    LoadedModel, or the ApiError that keeps its well from being served, which becomes the card's
+    answer). One feature matrix per feature set (each card with its own well's static loads)
+    and one ONNX call per model; a model that fails fails its own cards only."""
+    out: list = [m if isinstance(m, ApiError) else None for m in models]
+    served = [k for k, m in enumerate(models) if not isinstance(m, ApiError)]
+
+    def feature_inputs(k):  # the set, and the static loads it is normalised by (improved sets)
+        static = models[k].meta.get("static_loads", {})
+        return models[k].meta["feature_set"], tuple(sorted(static))
+
+    for (feature_set, static_names), rows in _groups([feature_inputs(k) for k in served]).items():
+        rows = [served[j] for j in rows]
+        loads = {name: np.array([models[k].meta["static_loads"][name] for k in rows]) for name in static_names}
         features = card_features(feature_set, cards.position[rows], cards.load[rows], **loads)
         for members in _groups([id(models[k]) for k in rows]).values():
             model = models[rows[members[0]]]
-            labels, probabilities = model.predict(features[members])
+            try:
+                labels, probabilities = model.predict(features[members])
+            except Exception as exc:  # onnxruntime's errors: this model's cards fail, not the batch
+                log.error("model %s/%s failed: %s", model.name, model.version, exc)
+                for j in members:
+                    out[rows[j]] = ApiError(503, "model_failed", f"model {model.name}/{model.version} failed: {exc}")
+                continue
             classes = model.meta.get("classes", list(CONDITION_IDS))
             for j, label, row in zip(members, labels.tolist(), np.round(probabilities.astype(float), 5).tolist()):
                 out[rows[j]] = (classes[label], dict(zip(classes, row)))
@@ -118,16 +134,20 @@ def analyses(cards: CheckedCards, wells: dict) -> list[dict | None]:
     return out
 
 
-def records(cards: CheckedCards, models: list[LoadedModel], results: list, analyses: list,
-            started: list[float]) -> list[dict]:
-    """The stored diagnoses of ``cards``, each with its card as measured (SI); ``started``: when
-    each card's request arrived (perf_counter [s])."""
+def records(cards: CheckedCards, models: list, results: list, analyses: list,
+            started: list[float]) -> list[dict | None]:
+    """The stored diagnoses of ``cards``, each with its card as measured (SI); None where the
+    result is an ApiError. ``started``: when each card's request arrived (perf_counter [s])."""
     position = np.round(cards.measured.position, 5)
     load = np.round(cards.measured.load, 2)
     starts, lengths = cards.measured.starts, cards.measured.lengths
     now = time.perf_counter()
     out = []
-    for k, ((condition_id, probabilities), analysis) in enumerate(zip(results, analyses)):
+    for k, (result, analysis) in enumerate(zip(results, analyses)):
+        if isinstance(result, ApiError):
+            out.append(None)
+            continue
+        condition_id, probabilities = result
         span = slice(starts[k], starts[k] + lengths[k])
         measured_at = cards.measured_at[k]
         out.append({

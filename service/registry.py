@@ -8,6 +8,7 @@ session finish with it.
 
 from __future__ import annotations
 
+import logging
 import os
 import threading
 from dataclasses import dataclass
@@ -19,6 +20,8 @@ import onnxruntime as ort
 from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError
 
 from .errors import ApiError
+
+log = logging.getLogger("rodpump.service")
 
 
 @dataclass(frozen=True)
@@ -48,18 +51,18 @@ class ModelRegistry:
         self.store = ModelStore(root)
         self.fleet_store = ModelStore(fleet_root) if fleet_root else self.store
         self._cache: dict[tuple[str, str], LoadedModel] = {}
-        self._pointers: dict[tuple[Path, str], tuple[tuple[int, int, int], str | None]] = {}
+        self._pointers: dict[tuple[Path, str], tuple[tuple[int, ...], str | None]] = {}
         self._lock = threading.Lock()
 
     def _active_version(self, store: ModelStore, name: str) -> str | None:
         """``store.active_version(name)``, read again only when the pointer file was replaced
-        (activation renames a new file into place: another inode and mtime); a stat costs a
+        (activation renames a new file into place: new times, often another inode); a stat costs a
         tenth of reading the file, on every batch of cards."""
         try:
             status = os.stat(store.well_dir(name) / ACTIVE)
         except FileNotFoundError:
             return None
-        stamp = (status.st_ino, status.st_mtime_ns, status.st_size)
+        stamp = (status.st_ino, status.st_mtime_ns, status.st_ctime_ns, status.st_size)
         cached = self._pointers.get((store.root, name))
         if cached is not None and cached[0] == stamp:
             return cached[1]
@@ -87,11 +90,29 @@ class ModelRegistry:
                 if model is None:
                     try:
                         stored = self._store_for(name).load(name, version)
-                        model = LoadedModel(name, version, stored.meta, self._session(stored.onnx_path))
-                    except (ModelStoreError, OSError) as exc:
+                    except (ModelStoreError, OSError) as exc:  # the store may come back: not cached
                         raise ApiError(503, "model_store_unavailable", f"model {name}/{version}: {exc}") from None
-                    self._cache[key] = model
+                    model = self._cache[key] = self._loaded(name, version, stored)
+        if isinstance(model, ApiError):
+            raise ApiError(model.status, model.code, model.message)  # a fresh one: no growing traceback
         return model
+
+    def _loaded(self, name: str, version: str, stored) -> LoadedModel | ApiError:
+        """The version's session, or the error that keeps it from serving. A version's files
+        never change once written, so the error is kept as well: a broken model is not loaded
+        again for every batch."""
+        try:
+            session = self._session(stored.onnx_path)
+        except Exception as exc:  # onnxruntime's own errors: a file that is not a model it can run
+            error = ApiError(503, "model_invalid", f"model {name}/{version} cannot be loaded: {exc}")
+        else:
+            width, expected = session.get_inputs()[0].shape[-1], stored.meta.get("n_features")
+            if not isinstance(width, int) or expected in (None, width):
+                return LoadedModel(name, version, stored.meta, session)
+            error = ApiError(503, "model_invalid", f"model {name}/{version} takes {width} features, "
+                             f"its meta.json says {expected}")
+        log.error("%s", error.message)
+        return error
 
     def active(self, name: str) -> LoadedModel | None:
         version = self._active_version(self._store_for(name), name)

@@ -178,8 +178,7 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 
 def _models(registry, well_ids) -> dict:
     """Each well's servable model (the fleet model for None and for wells without their own),
-    or the ApiError that keeps its cards from being diagnosed: one well's broken model fails
-    its own cards, not the batch."""
+    or the ApiError that keeps its cards from being diagnosed."""
     models: dict = {}
     for well_id in well_ids:
         try:
@@ -194,8 +193,9 @@ def diagnose_submitted(redis, registry, settings, items: list) -> list:
     (well_id or None, card, started, received); returns a result dict or an exception per item.
 
     The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
-    feature matrix per feature set, one ONNX call per model, the card quantities per well, and
-    three Redis round trips (the wells, the re-posted card ids, the new records)."""
+    feature matrix per feature set, one ONNX call per model, the card quantities of all wells
+    in one pass, and three Redis round trips (the wells, the re-posted card ids, the new
+    records). A well whose model cannot serve fails its own cards only."""
     results: list = [None] * len(items)
     registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
     wells = store.get_wells(redis, registered) if registered else {}
@@ -206,29 +206,30 @@ def diagnose_submitted(redis, registry, settings, items: list) -> list:
             results[i] = NotFound("well", well_id)
         elif card.card_id and (well_id, card.card_id) in known:
             results[i] = diagnosis.public(known[well_id, card.card_id], stored=False)
-    models = _models(registry, dict.fromkeys(w for i, (w, *_) in enumerate(items) if results[i] is None))
-    for i, (well_id, *_) in enumerate(items):
-        if results[i] is None and isinstance(models[well_id], ApiError):
-            results[i] = models[well_id]
     fresh = [i for i, r in enumerate(results) if r is None]
     if not fresh:
         return results
     checked, errors = diagnosis.check_cards([items[i][1] for i in fresh], [items[i][0] for i in fresh], wells,
                                             [items[i][3] for i in fresh])
     for i, error in zip(fresh, errors):
-        results[i] = error
+        results[i] = error  # a bad card is a 422 whatever its well's model
     todo = [i for i, error in zip(fresh, errors) if error is None]
+    models = _models(registry, dict.fromkeys(items[i][0] for i in todo))
     card_models = [models[items[i][0]] for i in todo]
     classified = diagnosis.classify(card_models, checked)
     quantities = diagnosis.analyses(checked, wells)
     new = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
+    for i, outcome in zip(todo, classified):
+        if isinstance(outcome, ApiError):
+            results[i] = outcome
+    new = [(i, r) for i, r in zip(todo, new) if r is not None]
     # cards of no well (POST /v1/diagnose) are answered, not stored
-    to_store = [(i, r) for i, r in zip(todo, new) if r["well_id"] is not None]
+    to_store = [(i, r) for i, r in new if r["well_id"] is not None]
     created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit) if to_store else []
     lost = {i for (i, _), is_new in zip(to_store, created) if not is_new}
     # each answer's latency is its own, from when its request arrived
     now = time.perf_counter()
-    for i, record in zip(todo, new):
+    for i, record in new:
         if i in lost:  # a concurrent post of the same card_id won: answer with what is stored
             results[i] = diagnosis.public(card_store.get(redis, record["well_id"], record["card_id"]), stored=False)
         else:

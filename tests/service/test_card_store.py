@@ -23,3 +23,12 @@ def test_save_is_idempotent_ordered_and_trimmed(redis_server):
     assert card_store.get(redis, well_a, "c29")["condition"] == "normal"
     assert card_store.get(redis, well_a, "c5") is None  # trimmed away with its index entry
     assert card_store.page(redis, well_b, 0, 10)[1] == 1
+
+
+def test_a_card_id_twice_in_one_save_keeps_the_first_record_and_its_time(redis_server):
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    twice = [_record(well, "dup", 10.0), _record(well, "dup", 20.0) | {"condition": "gas_lock"}]
+    assert card_store.save(redis, twice, limit=10) == [True, False]
+    assert card_store.get(redis, well, "dup")["condition"] == "normal"
+    assert redis.zscore(card_store.index_key(well), "dup") == 10.0

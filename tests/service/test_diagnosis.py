@@ -147,6 +147,17 @@ def test_a_broken_model_fails_its_own_wells_cards_only(http, trained, model_dir)
     assert results[1]["condition"] == "rod_parting"
     single = http.post("/v1/wells/diag-outdated/cards", json=cards[0])
     assert single.status_code == 503 and single.json()["error"]["code"] == "model_outdated"
+    # a bad card is refused for what it is (422, not to be retried), whatever the model
+    bad = http.post("/v1/wells/diag-outdated/cards", json={**cards[0], "load": cards[0]["load"][:-1]})
+    assert bad.status_code == 422 and bad.json()["error"]["field"] == "load"
+    # a model file onnxruntime cannot load fails its well's cards, not the others in the batch
+    assert http.put("/v1/wells/diag-corrupt", json=json.loads(WELL_01)).status_code in (200, 201)
+    corrupt = store.write_version("diag-corrupt", b"\x08\x07 not a model", current.meta)
+    store.activate("diag-corrupt", corrupt.version)
+    items = [{"well_id": "diag-corrupt", **cards[0]}, {"well_id": WELL_ID, **cards[1]}, {**cards[1], "well_id": WELL_ID}]
+    results = http.post("/v1/cards:batch", json={"cards": items}).json()["results"]
+    assert results[0]["error"]["code"] == "model_invalid"
+    assert [r["condition"] for r in results[1:]] == ["rod_parting", "rod_parting"]
 
 
 def test_diagnose_without_a_well_uses_the_fleet_model(http, trained):

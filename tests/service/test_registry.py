@@ -37,3 +37,21 @@ def test_no_model_anywhere_is_a_503(tmp_path):
     with pytest.raises(ApiError) as raised:
         registry.for_well("w1")
     assert raised.value.status == 503
+
+
+def test_a_broken_version_is_refused_and_remembered(store, tmp_path, monkeypatch):
+    fleet = ModelStore(FLEET_DIR).active(FLEET)
+    broken = store.write_version("w2", b"not an onnx model", fleet.meta)
+    wrong_width = store.write_version("w3", fleet.onnx_path.read_bytes(), {**fleet.meta, "n_features": 3})
+    registry = ModelRegistry(tmp_path, FLEET_DIR)
+    for name, version in (("w2", broken.version), ("w3", wrong_width.version)):
+        store.activate(name, version)
+        with pytest.raises(ApiError) as raised:
+            registry.for_well(name)
+        assert (raised.value.status, raised.value.code) == (503, "model_invalid")
+    loads = []
+    monkeypatch.setattr(registry, "_session", lambda path: loads.append(path))
+    for _ in range(3):
+        with pytest.raises(ApiError):
+            registry.for_well("w2")
+    assert loads == []  # not loaded again for every batch
