@@ -5,6 +5,7 @@ them at scrape time)."""
 from __future__ import annotations
 
 import time
+import collections
 
 from prometheus_client import CollectorRegistry, Counter, Histogram
 from prometheus_client.core import GaugeMetricFamily
@@ -46,7 +47,31 @@ class Metrics:
             registry=self.registry,
         )
         self.jobs_enqueued = Counter("rodpump_jobs_enqueued", "jobs enqueued", ["queue"], registry=self.registry)
+        self.intake_batch = Histogram(
+            "rodpump_intake_batch_cards", "cards diagnosed together (a micro-batch or a POST /v1/cards:batch)",
+            buckets=(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 4096), registry=self.registry,
+        )
+        self.cards = Counter("rodpump_cards", "cards posted, by outcome: diagnosed (new), stored (a re-posted "
+                             "card_id, answered from the history), rejected (4xx), failed (5xx)", ["outcome"],
+                             registry=self.registry)
+        self.conditions = Counter("rodpump_card_conditions", "new diagnoses by condition and model kind",
+                                  ["condition", "model"], registry=self.registry)
         self.registry.register(_QueueCollector(app))
+
+    def observe_intake(self, results: list, diagnosed: list[dict]) -> None:
+        """One batch: its answers (dicts or exceptions, one per card) and the records of its new
+        diagnoses. Tallied here first: a counter's increment costs more than a tally."""
+        self.intake_batch.observe(len(results))
+        answered = sum(isinstance(r, dict) for r in results)
+        rejected = sum(400 <= getattr(r, "status", 500) < 500 for r in results if not isinstance(r, dict))
+        outcomes = {"diagnosed": len(diagnosed), "stored": answered - len(diagnosed), "rejected": rejected,
+                    "failed": len(results) - answered - rejected}
+        for outcome, count in outcomes.items():
+            if count:
+                self.cards.labels(outcome).inc(count)
+        for (condition, model), count in collections.Counter(
+                (r["condition"], "fleet" if r["model"] == "fleet" else "well") for r in diagnosed).items():
+            self.conditions.labels(condition, model).inc(count)
 
 
 class MetricsMiddleware:

@@ -188,7 +188,7 @@ def _models(registry, well_ids) -> dict:
     return models
 
 
-def diagnose_submitted(redis, registry, settings, items: list) -> list:
+def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
     (well_id or None, card, started, received); returns a result dict or an exception per item.
 
@@ -208,6 +208,7 @@ def diagnose_submitted(redis, registry, settings, items: list) -> list:
             results[i] = diagnosis.public(known[well_id, card.card_id], stored=False)
     fresh = [i for i, r in enumerate(results) if r is None]
     if not fresh:
+        metrics.observe_intake(results, [])
         return results
     checked, errors = diagnosis.check_cards([items[i][1] for i in fresh], [items[i][0] for i in fresh], wells,
                                             [items[i][3] for i in fresh])
@@ -235,15 +236,16 @@ def diagnose_submitted(redis, registry, settings, items: list) -> list:
         else:
             results[i] = diagnosis.public(record, stored=record["well_id"] is not None)
             results[i]["latency_ms"] = round(1e3 * (now - items[i][2]), 3)
+    metrics.observe_intake(results, [record for i, record in new if i not in lost])
     return results
 
 
-def diagnose_batch(redis, registry, settings, cards) -> dict:
+def diagnose_batch(redis, registry, settings, metrics, cards) -> dict:
     started = time.perf_counter()
     received = datetime.now(timezone.utc)
     if len(cards) > settings.max_batch_cards:
         raise ApiError(422, "too_many_cards", f"cards: {len(cards)} cards; at most {settings.max_batch_cards}", "cards")
-    results = diagnose_submitted(redis, registry, settings, [(c.well_id, c, started, received) for c in cards])
+    results = diagnose_submitted(redis, registry, settings, metrics, [(c.well_id, c, started, received) for c in cards])
     items = []
     for i, r in enumerate(results):
         if isinstance(r, ApiError):

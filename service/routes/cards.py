@@ -63,7 +63,8 @@ def post_production(well_id: WellId, card_id: CardId, request: Request, redis: R
 async def post_batch(request: Request, intake: ScadaIntake) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
     batch = parse_body(CardBatch, await request.body())
-    result = await run_in_threadpool(diagnose_batch, intake.redis, intake.registry, intake.settings, batch.cards)
+    result = await run_in_threadpool(diagnose_batch, intake.redis, intake.registry, intake.settings, intake.metrics,
+                                     batch.cards)
     return Response(orjson.dumps(result), media_type="application/json")
 
 

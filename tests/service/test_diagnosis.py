@@ -1,13 +1,20 @@
 """Training a well's model through the real queue, and SCADA card intake against the real app:
-real Redis, a real worker, real ONNX files loaded by onnxruntime."""
+real Redis, a real worker, real ONNX files loaded by onnxruntime; classification of a batch of
+cards with different models."""
 
 import json
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rodpump.conditions import CONDITION_IDS
+from rodpump.solver import simulate_conditions
+from service.diagnosis import classify
+from service.errors import ApiError
+from service.registry import LoadedModel, ModelRegistry
+from tests.conftest import load_example
 
 from .conftest import WELL_01, WELL_ID, measured_cards
 
@@ -248,3 +255,62 @@ def test_activation_switches_versions_without_failed_requests(http, trained, mod
     assert http.post(f"/v1/wells/{WELL_ID}/models/v0001/activate").json()["active"] == "v0001"
     assert http.post(f"/v1/wells/{WELL_ID}/models/v0999/activate").status_code == 404
     assert http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()["model"] == "v0001"
+
+
+def test_metrics_count_the_intake(http, trained):
+    from prometheus_client.parser import text_string_to_metric_families
+
+    def samples():
+        return {(s.name, tuple(sorted(s.labels.items()))): s.value
+                for family in text_string_to_metric_families(http.get("/metrics").text) for s in family.samples}
+
+    well, _, _ = trained
+    before = samples()
+    card = dict(measured_cards(well, ["rod_parting"])[0], card_id="metrics-1")
+    assert http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()["stored"] is True
+    assert http.post(f"/v1/wells/{WELL_ID}/cards", json=card).json()["stored"] is False
+    assert http.post(f"/v1/wells/{WELL_ID}/cards", json={**card, "card_id": "metrics-2", "load": card["load"][:5]}).status_code == 422
+    after = samples()
+
+    def grew(name, **labels):
+        key = (name, tuple(sorted(labels.items())))
+        return after.get(key, 0) - before.get(key, 0)
+
+    assert grew("rodpump_cards_total", outcome="diagnosed") == 1
+    assert grew("rodpump_cards_total", outcome="stored") == 1
+    assert grew("rodpump_cards_total", outcome="rejected") == 1
+    assert grew("rodpump_card_conditions_total", condition="rod_parting", model="well") == 1
+    assert grew("rodpump_intake_batch_cards_count") == 3
+
+
+FLEET_DIR = Path(__file__).resolve().parents[2] / "models"
+
+
+class _Cards:  # what classify reads of CheckedCards
+    def __init__(self, position, load):
+        self.position, self.load = position, load
+
+    def __len__(self):
+        return len(self.position)
+
+
+def test_models_of_one_feature_set_with_and_without_static_loads(tmp_path):
+    """A well model trained on the fleet's shape set carries static loads, the fleet model none:
+    in one batch, in either order, each card gets its own model's answer."""
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    well = LoadedModel("w1", "v0001", {**fleet.meta, "static_loads": {"static_load_min": 2e4, "fluid_load": 4e4}},
+                       fleet.session)
+    r = simulate_conditions(load_example("seed_well_01"), ["normal", "rod_parting", "gas_lock"], 0.6, points=200)
+    cards = _Cards(r.position, r.load)
+    alone = [classify([fleet], _Cards(r.position[k:k + 1], r.load[k:k + 1]))[0] for k in range(3)]
+    for models in ([well, fleet, well], [fleet, well, fleet]):
+        assert classify(models, cards) == alone
+
+
+def test_an_unservable_model_answers_its_own_cards_only(tmp_path):
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    refused = ApiError(503, "model_outdated", "old features")
+    r = simulate_conditions(load_example("seed_well_01"), ["normal", "rod_parting"], 0.6, points=200)
+    out = classify([refused, fleet], _Cards(r.position, r.load))
+    assert out[0] is refused and out[1][0] in fleet.meta["classes"]
+    assert np.isclose(sum(out[1][1].values()), 1.0, atol=1e-3)
