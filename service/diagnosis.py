@@ -1,4 +1,5 @@
-"""Synchronous card diagnosis: check, prepare, features, the well's ONNX model."""
+"""Synchronous diagnosis of a batch of cards of any wells: check, prepare, features, each well's ONNX
+model, card quantities, the records to store."""
 
 from __future__ import annotations
 
