@@ -31,9 +31,11 @@ def existing(redis: Redis, cards: list[tuple[str, str]]) -> dict[tuple[str, str]
 
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
-    whether it was new. One round trip for the lot, then trimming of each well's history."""
+    whether it was new. One round trip for the lot, then trimming of each well's history.
+    One MULTI/EXEC: the records and their history entries are kept together or not at all (a
+    full Redis refuses the lot, rather than leaving records no history lists)."""
     by_well: dict[str, dict[str, float]] = {}
-    with redis.pipeline(transaction=False) as pipe:
+    with redis.pipeline(transaction=True) as pipe:
         for r in records:
             # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
             pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]),

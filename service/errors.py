@@ -1,7 +1,7 @@
 """Error responses: always ``{"error": {"code", "message", "field"?}}``, never a traceback.
 
 422 bad input (naming the field and why), 404 unknown resource, 409 conflict, 413 body too large,
-401/403 auth, 503 when Redis or the model store is unavailable.
+401/403 auth, 503 when Redis or the model store is unavailable (or Redis is full).
 """
 
 from __future__ import annotations
@@ -89,6 +89,12 @@ def install_handlers(app: FastAPI) -> None:
     async def _redis_down(request: Request, exc: Exception):
         return error_response(503, "redis_unavailable", "the job store (Redis) is not reachable; retry shortly",
                               headers={"Retry-After": "2"})
+
+    @app.exception_handler(redis.exceptions.OutOfMemoryError)
+    async def _redis_full(request: Request, exc: Exception):
+        log.error("Redis is full (%s): nothing more can be stored", exc)
+        return error_response(503, "redis_full", "the store (Redis) is full: nothing stored was lost, but nothing "
+                              "new can be kept until it has more memory or CARD_HISTORY_LIMIT is lowered")
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception):

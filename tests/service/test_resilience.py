@@ -48,6 +48,33 @@ def test_redis_outage_gives_503_and_recovers_without_loss(own_redis, tmp_path):
         api.stop()
 
 
+def test_a_full_redis_refuses_new_cards_and_keeps_the_old(own_redis, tmp_path):
+    from .conftest import measured_cards
+    from rodpump.wells import well_from_dict
+
+    api = ApiProcess(own_redis.url, tmp_path / "api.log", tmp_path / "models")
+    redis = own_redis.client()
+    try:
+        with httpx.Client(base_url=api.url, timeout=20) as http:
+            assert http.put("/v1/wells/full", json=json.loads(WELL_01)).status_code == 201
+            card = measured_cards(well_from_dict(json.loads(WELL_01)), ["normal"])[0]
+            first = http.post("/v1/wells/full/cards", json={**card, "card_id": "kept"})
+            assert first.status_code == 200
+            redis.config_set("maxmemory", max(1, redis.info("memory")["used_memory"] - 1))  # noeviction: full
+            refused = http.post("/v1/wells/full/cards", json={**card, "card_id": "refused"})
+            assert refused.status_code == 503 and refused.json()["error"]["code"] == "redis_full"
+            batch = http.post("/v1/cards:batch", json={"cards": [{"well_id": "full", **card}]})
+            assert batch.status_code == 503 and batch.json()["error"]["code"] == "redis_full"
+            redis.config_set("maxmemory", 0)
+            assert [k.decode() for k in redis.keys("rodpump:card:full:*")] == ["rodpump:card:full:kept"]
+            assert http.get("/v1/wells/full/cards/kept").json()["condition"] == first.json()["condition"]
+            assert http.get("/v1/wells/full/cards/refused").status_code == 404
+            assert http.post("/v1/wells/full/cards", json={**card, "card_id": "refused"}).status_code == 200
+    finally:
+        redis.config_set("maxmemory", 0)
+        api.stop()
+
+
 def slow_simulation(http, well_id):
     """A simulation job that runs for several seconds: a very slow well, many cards."""
     data = json.loads(WELL_01)
