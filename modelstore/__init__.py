@@ -57,6 +57,14 @@ def _atomic_write(path: Path, data: bytes) -> None:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
+            # later than the file it replaces, even within one tick of the file system's clock
+            # (inodes are reused): a reader that caches by stat sees every replacement
+            try:
+                previous = os.stat(path).st_mtime_ns
+            except FileNotFoundError:
+                previous = -1
+            stamp = max(time.time_ns(), previous + 1)
+            os.utime(handle.fileno(), ns=(stamp, stamp))
             os.fsync(handle.fileno())
         os.replace(tmp, path)
         _fsync_dir(path.parent)

@@ -24,6 +24,20 @@ def test_versions_are_written_whole_and_activated_atomically(tmp_path):
     assert json.loads((tmp_path / "w" / "v0001" / "meta.json").read_text())["version"] == "v0001"
 
 
+def test_every_activation_changes_the_pointers_stat(tmp_path):
+    """The API caches the ACTIVE pointer by its stat: each replacement, however quick, must differ
+    from the one before (its mtime grows strictly, even within one tick of the file clock)."""
+    store = ModelStore(tmp_path)
+    for _ in range(2):
+        store.write_version("w", b"onnx", {})
+    stamps = []
+    for k in range(200):
+        store.activate("w", ("v0001", "v0002")[k % 2])
+        status = os.stat(tmp_path / "w" / "ACTIVE")
+        stamps.append(status.st_mtime_ns)
+    assert all(later > earlier for earlier, later in zip(stamps, stamps[1:]))
+
+
 def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
     store = ModelStore(tmp_path)
 
