@@ -14,11 +14,10 @@ import numpy as np
 from rodpump.analysis import card_analyses
 from rodpump.cards import MeasuredCards, card_qualities, measured_cards, prepare_cards
 from rodpump.conditions import CONDITION_IDS, condition
-from rodpump.features import FEATURE_VERSION, card_features
+from rodpump.features import card_features
 from rodpump.wells import UNITS
 
 from .errors import ApiError
-from .registry import LoadedModel
 
 log = logging.getLogger("rodpump.service")
 
@@ -71,15 +70,6 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
         quality=card_qualities(measured, strokes) if usable else [],
     )
     return checked, errors
-
-
-def servable(model: LoadedModel) -> LoadedModel:
-    """``model``, if this service computes the features it was trained on."""
-    meta = model.meta
-    if meta.get("feature_version") != FEATURE_VERSION:
-        raise ApiError(503, "model_outdated", f"model {model.name}/{model.version} was trained on feature "
-                       f"version {meta.get('feature_version')}, this service computes {FEATURE_VERSION}")
-    return model
 
 
 def _groups(keys: list) -> dict:

@@ -4,8 +4,8 @@ them at scrape time)."""
 
 from __future__ import annotations
 
-import time
 import collections
+import time
 
 from prometheus_client import CollectorRegistry, Counter, Histogram
 from prometheus_client.core import GaugeMetricFamily

@@ -18,6 +18,7 @@ import numpy as np
 import onnxruntime as ort
 
 from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError
+from rodpump.features import FEATURE_VERSION
 
 from .errors import ApiError
 
@@ -98,9 +99,14 @@ class ModelRegistry:
         return model
 
     def _loaded(self, name: str, version: str, stored) -> LoadedModel | ApiError:
-        """The version's session, or the error that keeps it from serving. A version's files
-        never change once written, so the error is kept as well: a broken model is not loaded
-        again for every batch."""
+        """The version's session, or the error that keeps it from serving (trained on features
+        this service does not compute, or a file onnxruntime cannot run as the meta describes).
+        A version's files never change once written, so the error is kept as well: a broken model
+        is not checked again for every batch."""
+        trained_on = stored.meta.get("feature_version")
+        if trained_on != FEATURE_VERSION:
+            return ApiError(503, "model_outdated", f"model {name}/{version} was trained on feature version "
+                            f"{trained_on}, this service computes {FEATURE_VERSION}")
         try:
             session = self._session(stored.onnx_path)
         except Exception as exc:  # onnxruntime's own errors: a file that is not a model it can run

@@ -177,12 +177,12 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 
 
 def _models(registry, well_ids) -> dict:
-    """Each well's servable model (the fleet model for None and for wells without their own),
-    or the ApiError that keeps its cards from being diagnosed."""
+    """Each well's model (the fleet model for None and for wells without their own), or the
+    ApiError that keeps its cards from being diagnosed."""
     models: dict = {}
     for well_id in well_ids:
         try:
-            models[well_id] = diagnosis.servable(registry.fleet() if well_id is None else registry.for_well(well_id))
+            models[well_id] = registry.fleet() if well_id is None else registry.for_well(well_id)
         except ApiError as exc:
             models[well_id] = exc
     return models
@@ -219,11 +219,11 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     card_models = [models[items[i][0]] for i in todo]
     classified = diagnosis.classify(card_models, checked)
     quantities = diagnosis.analyses(checked, wells)
-    new = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
+    records = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
     for i, outcome in zip(todo, classified):
         if isinstance(outcome, ApiError):
             results[i] = outcome
-    new = [(i, r) for i, r in zip(todo, new) if r is not None]
+    new = [(i, r) for i, r in zip(todo, records) if r is not None]  # (item, record) of each new diagnosis
     # cards of no well (POST /v1/diagnose) are answered, not stored
     to_store = [(i, r) for i, r in new if r["well_id"] is not None]
     created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit) if to_store else []
