@@ -92,7 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_handlers(app)
     app.state.registry = ModelRegistry(settings.model_dir, settings.fleet_model_dir)
     # routes are matched in order: the probes and the SCADA card intake, the hot paths, first
-    for router in (health.router, cards.router, wells.router, models.router, simulations.router, jobs.router,
+    for router in (health.router, cards.intake_router, cards.router, wells.router, models.router, simulations.router, jobs.router,
                    metrics.router):
         app.include_router(router)
     _complete_openapi(app)

@@ -11,9 +11,13 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from ..deps import OperatorAccess, ReadAccess, RedisDep, ScadaIntake, SettingsDep, WellId
+from ..routing import LeanRoute
 from ..schemas import CardBatch, CardIn, Diagnosis, JobAccepted
 from ..services import card_detail, card_history, card_plot, diagnose_batch, start_production
 
+# The SCADA card intake (posting cards), many requests a second all day: routes with a lean
+# handler (service/routing.py). The card views are ordinary routes.
+intake_router = APIRouter(tags=["cards"], route_class=LeanRoute)
 router = APIRouter(tags=["cards"])
 
 
@@ -34,7 +38,7 @@ CardId = Annotated[str, Path(max_length=100, pattern=r"^[A-Za-z0-9._:-]+$")]
 
 # Single cards go through the app's micro-batcher (service/batching.py): concurrent posts are
 # diagnosed together, which is what makes the intake fast.
-@router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
+@intake_router.post("/v1/wells/{well_id}/cards", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
 async def post_card(well_id: WellId, request: Request, intake: ScadaIntake,
                     quantify: Annotated[bool, Query(description="also start the production inversion")] = False
                     ) -> Response:
@@ -59,7 +63,7 @@ def post_production(well_id: WellId, card_id: CardId, request: Request, redis: R
     return {"job_id": job_id, "status_url": str(request.url_for("get_job", job_id=job_id).path)}
 
 
-@router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))
+@intake_router.post("/v1/cards:batch", openapi_extra=_body_schema("CardBatch"))
 async def post_batch(request: Request, intake: ScadaIntake) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
     batch = parse_body(CardBatch, await request.body())
@@ -68,7 +72,7 @@ async def post_batch(request: Request, intake: ScadaIntake) -> Response:
     return Response(orjson.dumps(result), media_type="application/json")
 
 
-@router.post("/v1/diagnose", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
+@intake_router.post("/v1/diagnose", response_model=Diagnosis, openapi_extra=_body_schema("CardIn"))
 async def post_diagnose(request: Request, intake: ScadaIntake) -> Response:
     """A card of no registered well: the fleet model's answer (shape only). Not stored."""
     started = time.perf_counter()

@@ -93,7 +93,10 @@ def test_openapi_references_resolve(http):
 
     for name in set(re.findall(r'"#/components/schemas/([^"]+)"', text)):
         assert name in spec["components"]["schemas"], name
-    assert spec["paths"]["/v1/wells/{well_id}/cards"]["post"]["requestBody"]
+    intake = spec["paths"]["/v1/wells/{well_id}/cards"]["post"]
+    assert intake["requestBody"]
+    # the intake's lean routes (service/routing.py) document their parameters as any route does
+    assert {p["name"]: p["in"] for p in intake["parameters"]} == {"well_id": "path", "quantify": "query"}
 
 
 def test_openapi_declares_the_api_key_schemes(http):

@@ -57,3 +57,13 @@ def test_health_and_metrics_need_no_key(secured):
 def test_open_mode_is_announced_loudly(api, secured):
     assert "NO API KEYS CONFIGURED" in api.log.read_text()
     assert "NO API KEYS CONFIGURED" not in secured.log.read_text()
+
+
+def test_the_card_intake_needs_a_key_before_anything_else(secured):
+    card = {"position": [0.0, 1.0] * 30, "load": [1.0, 2.0] * 30}
+    for path in ("/v1/wells/no-such-well/cards", "/v1/wells/bad id!/cards", "/v1/diagnose"):
+        assert call(secured, "POST", path, json=card).status_code == 401
+    assert call(secured, "POST", "/v1/cards:batch", json={"cards": []}).status_code == 401
+    assert call(secured, "POST", "/v1/wells/no-such-well/cards", "scada", json=card).status_code == 404
+    assert call(secured, "POST", "/v1/wells/bad id!/cards", "scada", json=card).status_code == 422
+    assert call(secured, "POST", "/v1/wells/no-such-well/cards", "operator", bearer=True, json=card).status_code == 404

@@ -129,3 +129,10 @@ def test_bad_simulation_requests(http, body, field):
 def test_bad_paging(http):
     assert_error(http.get("/v1/wells", params={"limit": 0}), 422, "limit")
     assert_error(http.get("/v1/wells", params={"offset": "first"}), 422, "offset")
+
+
+def test_bad_card_intake_parameters(http):
+    card = {"position": [0.0, 1.0] * 30, "load": [1.0, 2.0] * 30}
+    assert_error(http.post("/v1/wells/bad id!/cards", json=card), 422, "well_id", "invalid_request")
+    assert_error(http.post("/v1/wells/x1/cards", params={"quantify": "maybe"}, json=card), 422, "quantify",
+                 "invalid_request")
