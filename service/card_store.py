@@ -23,9 +23,17 @@ def index_key(well_id: str) -> str:
 
 def existing(redis: Redis, cards: list[tuple[str, str]]) -> dict[tuple[str, str], dict]:
     """The stored records of those ``cards`` (well id, card id) that exist, in one round trip."""
-    if not cards:
-        return {}
-    values = redis.mget([card_key(well_id, card_id) for well_id, card_id in cards])
+    return existing_from(cards, redis.mget([card_key(w, c) for w, c in cards]) if cards else [])
+
+
+def queue_existing(pipe, cards: list[tuple[str, str]]) -> None:
+    """Queue :func:`existing`'s read on a pipeline (nothing for no cards); :func:`existing_from`
+    reads its reply."""
+    if cards:
+        pipe.mget([card_key(w, c) for w, c in cards])
+
+
+def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str, str], dict]:
     return {card: orjson.loads(v) for card, v in zip(cards, values) if v is not None}
 
 

@@ -188,19 +188,29 @@ def _models(registry, well_ids) -> dict:
     return models
 
 
+def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) -> tuple[dict, dict]:
+    """The wells and the stored records of re-posted card ids (well id, card id), in one round trip."""
+    if not well_ids:
+        return {}, {}
+    with redis.pipeline(transaction=False) as pipe:
+        store.queue_wells(pipe, well_ids)
+        card_store.queue_existing(pipe, cards)
+        replies = pipe.execute()
+    return store.wells_from(well_ids, replies), card_store.existing_from(cards, replies[-1] if cards else [])
+
+
 def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
     (well_id or None, card, started, received); returns a result dict or an exception per item.
 
     The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
     feature matrix per feature set, one ONNX call per model, the card quantities of all wells
-    in one pass, and three Redis round trips (the wells, the re-posted card ids, the new
+    in one pass, and two Redis round trips (the wells with the re-posted card ids, then the new
     records). A well whose model cannot serve fails its own cards only."""
     results: list = [None] * len(items)
     registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
-    wells = store.get_wells(redis, registered) if registered else {}
-    known = card_store.existing(redis, [(w, card.card_id) for w, card, *_ in items
-                                        if w is not None and wells[w] is not None and card.card_id])
+    keyed = [(w, card.card_id) for w, card, *_ in items if w is not None and card.card_id]
+    wells, known = _wells_and_stored(redis, registered, keyed)
     for i, (well_id, card, *_) in enumerate(items):
         if well_id is not None and wells[well_id] is None:
             results[i] = NotFound("well", well_id)

@@ -67,13 +67,15 @@ def get_well(redis: Redis, well_id: str) -> StoredWell | None:
                       float(record[b"updated_at"]))
 
 
-def get_wells(redis: Redis, well_ids: list[str]) -> dict[str, Well | None]:
-    """The wells of ``well_ids`` (None where there is none), in one round trip."""
-    with redis.pipeline(transaction=False) as pipe:
-        for well_id in well_ids:
-            pipe.hget(well_key(well_id), "data")
-        data = pipe.execute()
-    return {w: None if d is None else _parsed_well(w, d) for w, d in zip(well_ids, data)}
+def queue_wells(pipe, well_ids: list[str]) -> None:
+    """Queue the reads of ``well_ids`` on a pipeline; :func:`wells_from` reads their replies."""
+    for well_id in well_ids:
+        pipe.hget(well_key(well_id), "data")
+
+
+def wells_from(well_ids: list[str], replies: list) -> dict[str, Well | None]:
+    """The wells of ``well_ids`` (None where there is none) from :func:`queue_wells`' replies."""
+    return {w: None if d is None else _parsed_well(w, d) for w, d in zip(well_ids, replies)}
 
 
 def list_wells(redis: Redis, offset: int, limit: int) -> tuple[list[StoredWell], int]:

@@ -4,16 +4,25 @@ cards with different models."""
 
 import json
 import threading
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fastapi import FastAPI
+from redis import Redis
+from redis.client import Pipeline
 
 from rodpump.conditions import CONDITION_IDS
 from rodpump.solver import simulate_conditions
+from service import store
 from service.diagnosis import classify
-from service.errors import ApiError
+from service.errors import ApiError, NotFound
+from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
+from service.schemas import CardIn
+from service.services import diagnose_submitted
+from service.settings import Settings
 from tests.conftest import load_example
 
 from .conftest import WELL_01, WELL_ID, measured_cards
@@ -314,3 +323,46 @@ def test_an_unservable_model_answers_its_own_cards_only(tmp_path):
     out = classify([refused, fleet], _Cards(r.position, r.load))
     assert out[0] is refused and out[1][0] in fleet.meta["classes"]
     assert np.isclose(sum(out[1][1].values()), 1.0, atol=1e-3)
+
+
+class _RoundTrips(Redis):
+    """A real Redis client that counts its round trips (commands and pipelines sent)."""
+
+    trips = 0
+
+    def execute_command(self, *args, **options):
+        type(self).trips += 1
+        return super().execute_command(*args, **options)
+
+    def pipeline(self, transaction=True, shard_hint=None):
+        client = self
+
+        class Counted(Pipeline):
+            def execute(self, raise_on_error=True):
+                type(client).trips += 1
+                return super().execute(raise_on_error)
+
+        return Counted(self.connection_pool, self.response_callbacks, transaction, shard_hint)
+
+
+def test_a_batch_costs_two_round_trips_whatever_its_wells_and_reposts(redis_server, tmp_path):
+    """The wells and the re-posted card ids are read together, the new records written together."""
+    redis = _RoundTrips.from_url(redis_server.url)
+    well = load_example("seed_well_01")
+    for well_id in ("trips-a", "trips-b"):
+        store.put_well(redis, well_id, well)
+    r = simulate_conditions(well, ["normal", "gas_lock", "rod_parting"], 0.6, points=200)
+    cards = [CardIn(position=x.tolist(), load=f.tolist(), card_id=f"c{k}") for k, (x, f) in
+             enumerate(zip(r.position, r.load))]
+    settings = Settings(redis_url=redis_server.url, model_dir=tmp_path)
+    registry, metrics = ModelRegistry(tmp_path, FLEET_DIR), Metrics(FastAPI())
+    now = datetime.now(timezone.utc)
+    first = [("trips-a", cards[0], 0.0, now), ("trips-b", cards[1], 0.0, now)]
+    _RoundTrips.trips = 0
+    assert all(r["stored"] for r in diagnose_submitted(redis, registry, settings, metrics, first))
+    assert _RoundTrips.trips == 2
+    again = first + [("trips-a", cards[2], 0.0, now), ("no-such-well", cards[2], 0.0, now)]
+    _RoundTrips.trips = 0
+    results = diagnose_submitted(redis, registry, settings, metrics, again)
+    assert [r["stored"] for r in results[:3]] == [False, False, True] and isinstance(results[3], NotFound)
+    assert _RoundTrips.trips == 2
