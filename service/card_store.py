@@ -1,12 +1,19 @@
 """Each well's card and diagnosis history in Redis.
 
-A card is one key ``rodpump:card:<well>:<card_id>`` (JSON via orjson: a card's 400 numbers cost 10x less than with json; written with NX so a re-posted
-card_id keeps its first diagnosis); ``rodpump:cards:<well>`` is a sorted set of card ids by
-measurement time. The history keeps the newest ``limit`` cards per well.
+A card is one key ``rodpump:card:<well>:<card_id>``, written with NX so a re-posted card_id keeps
+its first diagnosis; ``rodpump:cards:<well>`` is a sorted set of card ids by measurement time.
+The history keeps the newest ``limit`` cards per well.
+
+A record's value is its JSON (orjson), a newline, then its card's samples as little-endian int32
+counts of 10 um of position and 0.01 N of load (the resolution a record keeps): about half the
+bytes of the numbers as JSON text, and a tenth of the time to write. A card whose counts do not
+fit int32 keeps its numbers in the JSON, as records written before this format did; both read the
+same.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import orjson
 from redis import Redis
 
@@ -19,6 +26,39 @@ def card_key(well_id: str, card_id: str) -> str:
 
 def index_key(well_id: str) -> str:
     return f"{PREFIX}:cards:{well_id}"
+
+
+POSITION_COUNTS_PER_M = 1e5  # a stored card's position resolution: 10 um
+LOAD_COUNTS_PER_N = 1e2  # and its load's: 0.01 N
+_INT32 = 2**31 - 1
+
+
+def encode(record: dict) -> bytes:
+    """A record as stored: its card's position_m [m] and load_n [N] as int32 counts after the JSON."""
+    card = record.get("card")
+    if card is None:
+        return orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY)
+    position = np.rint(np.asarray(card["position_m"], dtype=float) * POSITION_COUNTS_PER_M)
+    load = np.rint(np.asarray(card["load_n"], dtype=float) * LOAD_COUNTS_PER_N)
+    counts = np.concatenate([position, load])
+    head = {**record, "card": {"points": position.size, "time_s": card.get("time_s")}}
+    if counts.size and not np.abs(counts).max() <= _INT32:  # NaN never reaches here: the checks refuse it
+        head["card"] = {"position_m": position / POSITION_COUNTS_PER_M, "load_n": load / LOAD_COUNTS_PER_N,
+                        "time_s": card.get("time_s")}
+        return orjson.dumps(head, option=orjson.OPT_SERIALIZE_NUMPY)
+    return orjson.dumps(head, option=orjson.OPT_SERIALIZE_NUMPY) + b"\n" + counts.astype("<i4").tobytes()
+
+
+def decode(value: bytes) -> dict:
+    """:func:`encode`'s record, its card's numbers as lists (as stored: 10 um, 0.01 N)."""
+    head, separator, counts = value.partition(b"\n")  # orjson writes no raw newline
+    record = orjson.loads(head)
+    if separator:
+        card, samples = record["card"], np.frombuffer(counts, dtype="<i4")
+        points = card["points"]
+        record["card"] = {"position_m": (samples[:points] / POSITION_COUNTS_PER_M).tolist(),
+                          "load_n": (samples[points:] / LOAD_COUNTS_PER_N).tolist(), "time_s": card["time_s"]}
+    return record
 
 
 def existing(redis: Redis, cards: list[tuple[str, str]]) -> dict[tuple[str, str], dict]:
@@ -34,7 +74,7 @@ def queue_existing(pipe, cards: list[tuple[str, str]]) -> None:
 
 
 def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str, str], dict]:
-    return {card: orjson.loads(v) for card, v in zip(cards, values) if v is not None}
+    return {card: decode(v) for card, v in zip(cards, values) if v is not None}
 
 
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
@@ -46,8 +86,7 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     with redis.pipeline(transaction=True) as pipe:
         for r in records:
             # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
-            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]),
-                                 orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY), "NX")
+            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]), encode(r), "NX")
             # the first of a card_id posted twice keeps its place, as SET NX keeps its record
             by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
         for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place
@@ -71,7 +110,7 @@ def _trim(redis: Redis, well_id: str, count: int, limit: int) -> None:
 
 def get(redis: Redis, well_id: str, card_id: str) -> dict | None:
     value = redis.get(card_key(well_id, card_id))
-    return None if value is None else orjson.loads(value)
+    return None if value is None else decode(value)
 
 
 def page(redis: Redis, well_id: str, offset: int, limit: int) -> tuple[list[dict], int]:
@@ -89,7 +128,8 @@ def update(redis: Redis, well_id: str, card_id: str, changes: dict) -> None:
         value = pipe.get(key)
         if value is None:
             return
-        record = {**orjson.loads(value), **changes}
+        head, separator, counts = value.partition(b"\n")  # the card's samples stay as they are
+        record = {**orjson.loads(head), **changes}
         pipe.multi()
-        pipe.set(key, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY))
+        pipe.set(key, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY) + separator + counts)
         pipe.execute()

@@ -129,8 +129,7 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             started: list[float]) -> list[dict | None]:
     """The stored diagnoses of ``cards``, each with its card as measured (SI); None where the
     result is an ApiError. ``started``: when each card's request arrived (perf_counter [s])."""
-    position = np.round(cards.measured.position, 5)
-    load = np.round(cards.measured.load, 2)
+    position, load = cards.measured.position, cards.measured.load  # the store keeps 10 um, 0.01 N
     starts, lengths = cards.measured.starts, cards.measured.lengths
     now = time.perf_counter()
     out = []

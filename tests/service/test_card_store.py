@@ -1,6 +1,10 @@
-"""The card history in a real Redis: first write wins, newest first, trimmed to its limit."""
+"""The card history in a real Redis: first write wins, newest first, trimmed to its limit; a card's
+samples read back at the resolution a record keeps, whichever format wrote them."""
 
 import uuid
+
+import numpy as np
+import orjson
 
 from service import card_store
 
@@ -32,3 +36,42 @@ def test_a_card_id_twice_in_one_save_keeps_the_first_record_and_its_time(redis_s
     assert card_store.save(redis, twice, limit=10) == [True, False]
     assert card_store.get(redis, well, "dup")["condition"] == "normal"
     assert redis.zscore(card_store.index_key(well), "dup") == 10.0
+
+
+def _card_record(well_id, card_id, position, load, time=None):
+    return _record(well_id, card_id, 1.0) | {"card": {"position_m": position, "load_n": load, "time_s": time}}
+
+
+def test_a_stored_card_reads_back_at_its_resolution(redis_server):
+    """10 um of position and 0.01 N of load, the numbers np.round gives; sample times as sent."""
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    rng = np.random.default_rng(5)
+    position, load = rng.uniform(-0.2, 8.0, 300), rng.uniform(-5e3, 1.9e6, 300)
+    time = np.linspace(0.0, 6.0, 300).tolist()
+    assert card_store.save(redis, [_card_record(well, "c", position, load, time)], limit=10) == [True]
+    card = card_store.get(redis, well, "c")["card"]
+    assert card["position_m"] == np.round(position, 5).tolist()
+    assert card["load_n"] == np.round(load, 2).tolist()
+    assert card["time_s"] == time
+    card_store.save(redis, [_card_record(well, "untimed", position, load)], limit=10)
+    samples = {"position_m": card["position_m"], "load_n": card["load_n"]}
+    # the samples as int32, not as JSON text
+    assert len(redis.get(card_store.card_key(well, "untimed"))) < 0.6 * len(orjson.dumps(samples))
+    card_store.update(redis, well, "c", {"production_job_id": "j1"})  # the samples are kept as they are
+    updated = card_store.get(redis, well, "c")
+    assert updated["production_job_id"] == "j1" and updated["card"] == card
+
+
+def test_records_in_the_json_only_format_read_as_before(redis_server):
+    """Records written before the samples went binary, and cards beyond int32 counts."""
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    old = _card_record(well, "old", [0.0, 1.5, 3.0], [1e4, 2e4, 1.5e4])
+    redis.set(card_store.card_key(well, "old"), orjson.dumps(old))
+    assert card_store.get(redis, well, "old") == old
+    far = _card_record(well, "far", [0.0, 3e4, 1.0], [1e4, 2e4, 1.5e4])  # 30 km: beyond int32 counts of 10 um
+    assert card_store.save(redis, [far], limit=10) == [True]
+    assert card_store.get(redis, well, "far")["card"]["position_m"] == [0.0, 3e4, 1.0]
+    assert card_store.existing(redis, [(well, "old"), (well, "far")]) == {
+        (well, "old"): old, (well, "far"): card_store.get(redis, well, "far")}
