@@ -76,7 +76,9 @@ class LeanRoute(APIRoute):
             for name, call, request_param in dependencies:  # FastAPI's order: dependencies first
                 if overrides is not None and overrides.dependency_overrides:
                     call = overrides.dependency_overrides.get(call, call)
-                values[name] = await call(**{request_param: request})
+                value = await call(**{request_param: request})
+                if name is not None:  # a route's or router's dependencies=[...] are run, not passed
+                    values[name] = value
             errors: list = []
             for field, loc in path_fields:
                 value, field_errors = field.validate(request.path_params[field.alias], loc=loc)

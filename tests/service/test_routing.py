@@ -42,6 +42,10 @@ async def required_query(code: Annotated[str, Query(min_length=2)]) -> JSONRespo
     return JSONResponse({"code": code})
 
 
+async def guarded(request: Request) -> JSONResponse:
+    return JSONResponse({"method": request.method})
+
+
 def make_app() -> FastAPI:
     app = FastAPI()
     install_handlers(app)
@@ -50,6 +54,7 @@ def make_app() -> FastAPI:
     for router, prefix in ((lean, "/lean"), (plain, "/plain")):
         router.add_api_route(prefix + "/wells/{well_id}", endpoint, methods=["POST"])
         router.add_api_route(prefix + "/codes", required_query, methods=["GET"])
+        router.add_api_route(prefix + "/guarded", guarded, methods=["GET"], dependencies=[Depends(key_check)])
         app.include_router(router)
     return app
 
@@ -81,6 +86,7 @@ CASES = [
     ("POST", "/wells/w-1", {}, {"x-api-key": "secret"}),
     ("POST", "/wells/w-1", {"quantify": "true", "limit": "7"}, {"x-api-key": "secret"}),
     ("POST", "/wells/w-1", {"quantify": "1"}, {"x-api-key": "secret"}),
+    ("POST", "/wells/w-1", {"quantify": ""}, {"x-api-key": "secret"}),
     ("POST", "/wells/w-1", {"quantify": "maybe"}, {"x-api-key": "secret"}),
     ("POST", "/wells/w-1", {"limit": "0"}, {"x-api-key": "secret"}),
     ("POST", "/wells/BAD_ID!", {}, {"x-api-key": "secret"}),
@@ -90,6 +96,8 @@ CASES = [
     ("GET", "/codes", {}, {}),  # a required query parameter missing
     ("GET", "/codes", {"code": "x"}, {}),
     ("GET", "/codes", {"code": "xy"}, {}),
+    ("GET", "/guarded", {}, {}),  # a route's dependencies=[...]: run, not passed
+    ("GET", "/guarded", {}, {"x-api-key": "secret"}),
 ]
 
 
@@ -155,3 +163,14 @@ def test_parameter_kinds_it_does_not_resolve_are_refused_when_built(unsupported)
     router = APIRouter(route_class=LeanRoute)
     with pytest.raises(TypeError, match="LeanRoute"):
         router.add_api_route("/x", unsupported, methods=["POST"])
+
+
+def test_an_inclusions_dependencies_are_run():
+    app = FastAPI()
+    install_handlers(app)
+    router = APIRouter(route_class=LeanRoute)
+    router.add_api_route("/open", guarded, methods=["GET"])
+    app.include_router(router, prefix="/guarded", dependencies=[Depends(key_check)])
+    client = Client(app)
+    assert client.request("GET", "/guarded/open").status_code == 401
+    assert client.request("GET", "/guarded/open", headers={"x-api-key": "secret"}).status_code == 200
