@@ -34,19 +34,20 @@ _INT32 = 2**31 - 1
 
 
 def encode(record: dict) -> bytes:
-    """A record as stored: its card's position_m [m] and load_n [N] as int32 counts after the JSON."""
+    """A record as stored: its card's position_m [m] and load_n [N] as int32 counts after the JSON
+    (the card's other entries, such as time_s [s], stay in the JSON)."""
     card = record.get("card")
     if card is None:
         return orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY)
     position = np.rint(np.asarray(card["position_m"], dtype=float) * POSITION_COUNTS_PER_M)
     load = np.rint(np.asarray(card["load_n"], dtype=float) * LOAD_COUNTS_PER_N)
     counts = np.concatenate([position, load])
-    head = {**record, "card": {"points": position.size, "time_s": card.get("time_s")}}
+    rest = {k: v for k, v in card.items() if k not in ("position_m", "load_n")}
     if counts.size and not np.abs(counts).max() <= _INT32:  # NaN never reaches here: the checks refuse it
-        head["card"] = {"position_m": position / POSITION_COUNTS_PER_M, "load_n": load / LOAD_COUNTS_PER_N,
-                        "time_s": card.get("time_s")}
-        return orjson.dumps(head, option=orjson.OPT_SERIALIZE_NUMPY)
-    return orjson.dumps(head, option=orjson.OPT_SERIALIZE_NUMPY) + b"\n" + counts.astype("<i4").tobytes()
+        numbers = {"position_m": position / POSITION_COUNTS_PER_M, "load_n": load / LOAD_COUNTS_PER_N}
+        return orjson.dumps({**record, "card": numbers | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
+    head = orjson.dumps({**record, "card": {"points": position.size} | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
+    return head + b"\n" + counts.astype("<i4").tobytes()
 
 
 def decode(value: bytes) -> dict:
@@ -54,10 +55,10 @@ def decode(value: bytes) -> dict:
     head, separator, counts = value.partition(b"\n")  # orjson writes no raw newline
     record = orjson.loads(head)
     if separator:
-        card, samples = record["card"], np.frombuffer(counts, dtype="<i4")
-        points = card["points"]
+        rest, samples = record["card"], np.frombuffer(counts, dtype="<i4")
+        points = rest.pop("points")
         record["card"] = {"position_m": (samples[:points] / POSITION_COUNTS_PER_M).tolist(),
-                          "load_n": (samples[points:] / LOAD_COUNTS_PER_N).tolist(), "time_s": card["time_s"]}
+                          "load_n": (samples[points:] / LOAD_COUNTS_PER_N).tolist()} | rest
     return record
 
 
@@ -74,6 +75,7 @@ def queue_existing(pipe, cards: list[tuple[str, str]]) -> None:
 
 
 def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str, str], dict]:
+    """:func:`existing` from the values of its MGET (None for a card not stored)."""
     return {card: decode(v) for card, v in zip(cards, values) if v is not None}
 
 
@@ -128,8 +130,7 @@ def update(redis: Redis, well_id: str, card_id: str, changes: dict) -> None:
         value = pipe.get(key)
         if value is None:
             return
-        head, separator, counts = value.partition(b"\n")  # the card's samples stay as they are
-        record = {**orjson.loads(head), **changes}
+        record = {**decode(value), **changes}
         pipe.multi()
-        pipe.set(key, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY) + separator + counts)
+        pipe.set(key, encode(record))
         pipe.execute()

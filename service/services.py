@@ -196,7 +196,8 @@ def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) 
         store.queue_wells(pipe, well_ids)
         card_store.queue_existing(pipe, cards)
         replies = pipe.execute()
-    return store.wells_from(well_ids, replies), card_store.existing_from(cards, replies[-1] if cards else [])
+    wells, stored = replies[:len(well_ids)], replies[len(well_ids):]
+    return store.wells_from(well_ids, wells), card_store.existing_from(cards, stored[0] if stored else [])
 
 
 def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:

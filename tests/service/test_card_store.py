@@ -75,3 +75,15 @@ def test_records_in_the_json_only_format_read_as_before(redis_server):
     assert card_store.get(redis, well, "far")["card"]["position_m"] == [0.0, 3e4, 1.0]
     assert card_store.existing(redis, [(well, "old"), (well, "far")]) == {
         (well, "old"): old, (well, "far"): card_store.get(redis, well, "far")}
+
+
+def test_a_card_keeps_what_else_it_carries_and_can_be_replaced(redis_server):
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    record = _record(well, "c", 1.0) | {"card": {"position_m": [0.0, 1.0, 2.0], "load_n": [1.0, 2.0, 3.0],
+                                                 "source": "rtu-7"}}
+    card_store.save(redis, [record], limit=10)
+    assert card_store.get(redis, well, "c")["card"] == record["card"]  # no time_s added, source kept
+    replaced = {"position_m": [0.5, 1.5], "load_n": [4.0, 5.0], "time_s": [0.0, 1.0]}
+    card_store.update(redis, well, "c", {"card": replaced})
+    assert card_store.get(redis, well, "c")["card"] == replaced

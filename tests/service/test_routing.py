@@ -5,6 +5,7 @@ parameter kinds the lean handler does not resolve are refused when they are buil
 from __future__ import annotations
 
 import asyncio
+import inspect
 from typing import Annotated
 
 import httpx
@@ -116,10 +117,36 @@ def test_the_lean_route_validates_what_it_declares(client):
     assert client.post("/lean/wells/BAD_ID!").status_code == 401
 
 
-def test_dependency_overrides_are_honoured():
+def sync_key_check() -> str:
+    return "override"
+
+
+@pytest.mark.parametrize("override", [other_key_check, sync_key_check, lambda: "override"])
+def test_dependency_overrides_are_honoured_whatever_their_signature(override):
     app = make_app()
-    app.dependency_overrides[key_check] = other_key_check
+    app.dependency_overrides[key_check] = override
     assert Client(app).post("/lean/wells/w-1").json()["role"] == "override"
+
+
+runs: list[str] = []
+
+
+async def counted(request: Request) -> str:
+    runs.append(request.url.path)
+    return "scada"
+
+
+async def twice(role: Annotated[str, Depends(counted)]) -> JSONResponse:
+    return JSONResponse({"role": role})
+
+
+def test_a_dependency_declared_twice_runs_once_a_request():
+    app = FastAPI()
+    router = APIRouter(route_class=LeanRoute)
+    router.add_api_route("/twice", twice, methods=["GET"], dependencies=[Depends(counted)])
+    app.include_router(router)
+    runs.clear()
+    assert Client(app).request("GET", "/twice").json() == {"role": "scada"} and runs == ["/twice"]
 
 
 def test_the_openapi_of_a_lean_route_is_fastapis():
@@ -153,12 +180,37 @@ async def with_list_query(ids: Annotated[list[str], Query()]) -> JSONResponse:
     return JSONResponse({})
 
 
+async def with_optional_list_query(ids: Annotated[list[str] | None, Query()] = None) -> JSONResponse:
+    return JSONResponse({})
+
+
+class Filters(BaseModel):
+    a: int = 1
+
+
+async def with_query_model(filters: Annotated[Filters, Query()]) -> JSONResponse:
+    return JSONResponse({})
+
+
+async def with_validated_default(n: Annotated[int, Query(ge=10, validate_default=True)] = 1) -> JSONResponse:
+    return JSONResponse({})
+
+
+async def with_limited_dependency(_: Annotated[str, Depends(key_check, max_concurrency=1)]) -> JSONResponse:
+    return JSONResponse({})
+
+
 def returns_a_dict() -> dict:
     return {}
 
 
-@pytest.mark.parametrize("unsupported", [with_header, with_body, with_sync_dependency, with_list_query,
-                                         returns_a_dict])
+UNSUPPORTED = [with_header, with_body, with_sync_dependency, with_list_query, with_optional_list_query,
+               with_query_model, with_validated_default, returns_a_dict]
+if "max_concurrency" in inspect.signature(Depends).parameters:
+    UNSUPPORTED.append(with_limited_dependency)
+
+
+@pytest.mark.parametrize("unsupported", UNSUPPORTED)
 def test_parameter_kinds_it_does_not_resolve_are_refused_when_built(unsupported):
     router = APIRouter(route_class=LeanRoute)
     with pytest.raises(TypeError, match="LeanRoute"):
