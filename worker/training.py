@@ -17,6 +17,7 @@ from onnx import TensorProto, helper, numpy_helper
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
+from sklearn.multiclass import OneVsRestClassifier
 from sklearn.svm import SVC
 
 from rodpump.conditions import CONDITION_IDS
@@ -138,12 +139,14 @@ def make_classifier(kind: str, params: dict | None = None, random_state: int = 0
             hidden_layer_sizes=(HIDDEN_UNITS,), solver="lbfgs", max_iter=params.get("max_iter", 800),
             alpha=params.get("alpha", 1e-3), random_state=params.get("random_state", random_state)))])
     if kind == "svm":
-        # one-vs-rest hyperplanes (seed Eq. 38) with an RBF kernel; probabilities by Platt scaling
+        # seed Eq. 38: one RBF SVM per condition, its cards positive and all others negative (an
+        # SVC alone would be libsvm's one-vs-one with pairwise-coupled probabilities); each SVM's
+        # score calibrated by Platt scaling, the card's condition the highest (predicted_labels)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)
             svc = SVC(C=params.get("C", 10.0), gamma=params.get("gamma", "scale"), probability=True,
-                      decision_function_shape="ovr", random_state=random_state)
-        return Pipeline([("scale", StandardScaler()), ("svm", svc)])
+                      random_state=random_state)
+        return Pipeline([("scale", StandardScaler()), ("svm", OneVsRestClassifier(svc))])
     if kind == "elm":
         return ELM(random_state=params.get("random_state", random_state), ridge=params.get("ridge", 1e-3),
                    weight_scale=params.get("weight_scale", 1.0),
@@ -194,7 +197,7 @@ def verify_export(model, onnx_bytes: bytes, X: np.ndarray) -> dict:
     probabilities within 1e-4; raises :class:`ExportMismatch` otherwise."""
     X32 = np.asarray(X, dtype=np.float32)
     labels, probabilities = onnx_session(onnx_bytes).run(["label", "probabilities"], {"features": X32})
-    expected_labels = model.predict(X32.astype(float))
+    expected_labels = predicted_labels(model, X32.astype(float))
     expected_prob = model.predict_proba(X32.astype(float))
     mismatches = int(np.sum(labels.astype(int) != np.asarray(expected_labels).astype(int)))
     worst = float(np.max(np.abs(probabilities - expected_prob)))
@@ -207,8 +210,14 @@ def verify_export(model, onnx_bytes: bytes, X: np.ndarray) -> dict:
 # Metrics and the genetic algorithm
 
 
+def predicted_labels(model, X: np.ndarray) -> np.ndarray:
+    """Each card's condition (class index): the one of highest probability, as the service
+    answers it (the ONNX model's label, checked equal by :func:`verify_export`)."""
+    return np.argmax(model.predict_proba(X), axis=1)
+
+
 def evaluate(model, X: np.ndarray, y: np.ndarray) -> dict:
-    predicted = np.asarray(model.predict(X)).astype(int)
+    predicted = predicted_labels(model, X)
     confusion = np.zeros((N_CLASSES, N_CLASSES), dtype=int)
     np.add.at(confusion, (y, predicted), 1)
     support = confusion.sum(axis=1)
@@ -361,7 +370,7 @@ def train_and_store(
                 metrics = evaluate(model, X_valid, y_valid)
                 candidates.append({"classifier": clf, "feature_set": kind, "training": training_mode,
                                    "model": model, "metrics": metrics, "ga_history": history,
-                                   "training_accuracy": float(np.mean(np.asarray(model.predict(X_train)) == y_train))})
+                                   "training_accuracy": float(np.mean(predicted_labels(model, X_train) == y_train))})
                 report("training", 0.55 + 0.3 * len(candidates) / total)
     best = max(candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
     report("exporting", 0.85)

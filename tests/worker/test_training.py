@@ -32,7 +32,16 @@ def test_onnx_export_reproduces_the_model(data, kind):
     assert check["label_mismatches"] == 0 and check["max_probability_difference"] <= 1e-4
     labels, probabilities = training.onnx_session(onnx_bytes).run(None, {"features": Xv.astype(np.float32)})
     assert probabilities.shape == (len(Xv), 16)
+    assert (labels == probabilities.argmax(axis=1)).all()  # an answer's condition is its most probable one
     assert training.evaluate(model, Xv, yv)["accuracy"] > 0.7
+
+
+def test_the_svm_is_one_vs_rest(data):
+    """Seed Eq. 38: one SVM per condition, that condition's cards against all the others."""
+    _, _, X, y, Xv, _ = data
+    svm = training.fit("svm", X, y).steps[-1][1]
+    assert len(svm.estimators_) == 16
+    assert all(list(e.classes_) == [0, 1] for e in svm.estimators_)
 
 
 def test_a_wrong_export_is_refused(data):
