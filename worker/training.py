@@ -91,6 +91,22 @@ def _log_softmax(z):
     return z - np.log(np.exp(z).sum(axis=1, keepdims=True))
 
 
+def _classifier_graph(nodes: list, inits: list, n_features: int, name: str) -> bytes:
+    """An ONNX model of ``nodes`` from ``features`` (B, n_features) float to the ``label`` (B,)
+    and ``probabilities`` (B, 16) every rodpump model answers with, checked."""
+    graph = helper.make_graph(
+        nodes, name,
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [None, n_features])],
+        [helper.make_tensor_value_info("label", TensorProto.INT64, [None]),
+         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, [None, N_CLASSES])],
+        inits,
+    )
+    proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="rodpump")
+    proto.ir_version = 8
+    onnx.checker.check_model(proto)
+    return proto.SerializeToString()
+
+
 def elm_to_onnx(model: ELM, n_features: int) -> bytes:
     """The ELM as an explicit ONNX graph: standardise, MatMul + bias, Sigmoid, MatMul, then
     ArgMax for the label and Softmax (scaled) for the probabilities."""
@@ -114,21 +130,107 @@ def elm_to_onnx(model: ELM, n_features: int) -> bytes:
         helper.make_node("Mul", ["outputs", "temperature"], ["logits"]),
         helper.make_node("Softmax", ["logits"], ["probabilities"], axis=1),
     ]
-    graph = helper.make_graph(
-        nodes, "rodpump_elm",
-        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [None, n_features])],
-        [helper.make_tensor_value_info("label", TensorProto.INT64, [None]),
-         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, [None, N_CLASSES])],
-        inits,
-    )
-    proto = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="rodpump")
-    proto.ir_version = 8
-    onnx.checker.check_model(proto)
-    return proto.SerializeToString()
+    return _classifier_graph(nodes, inits, n_features, "rodpump_elm")
 
 
 # ---------------------------------------------------------------------------------------------
-# BPNN and SVM (scikit-learn pipelines with their standardisation)
+# The one-vs-rest SVM
+
+
+class OneVsRestSVM:
+    """Seed Eq. 38: one RBF SVM per condition, that condition's cards positive and all others
+    negative (scikit-learn's SVC alone would be libsvm's one-vs-one); each SVM's decision value
+    G_i calibrated by its Platt sigmoid, the calibrated scores normalised to probabilities, and a
+    card's condition the most probable one (argmax G_i up to each calibration). Kept as the
+    standardisation, the union of all SVMs' support vectors and their coefficients, so that the
+    ONNX graph (:func:`svm_to_onnx`) evaluates each kernel once for all sixteen SVMs."""
+
+    def __init__(self, C: float = 10.0, gamma: float | str = "scale", random_state: int = 0):
+        self.C, self.gamma, self.random_state = C, gamma, random_state
+
+    def fit(self, X, y):
+        X = np.asarray(X, dtype=float)
+        self.scaler_ = StandardScaler().fit(X)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # SVC's Platt scaling (probability=True)
+            ovr = OneVsRestClassifier(SVC(C=self.C, gamma=self.gamma, probability=True,
+                                          random_state=self.random_state)).fit(self.scaler_.transform(X), y)
+            svms = ovr.estimators_
+            self.platt_ = np.array([[e.probA_[0], e.probB_[0]] for e in svms])  # (classes, 2)
+        self.gamma_ = float(svms[0]._gamma)  # the same training cards for every SVM: one gamma
+        vectors, where = np.unique(np.concatenate([e.support_vectors_ for e in svms]), axis=0, return_inverse=True)
+        self.support_vectors_ = vectors
+        self.coef_ = np.zeros((len(vectors), len(svms)))
+        start = 0
+        for i, e in enumerate(svms):
+            rows = where.ravel()[start:start + len(e.support_vectors_)]
+            np.add.at(self.coef_[:, i], rows, e.dual_coef_[0])
+            start += len(e.support_vectors_)
+        self.intercept_ = np.array([e.intercept_[0] for e in svms])
+        return self
+
+    def decision_function(self, X) -> np.ndarray:
+        """G_i of each card (B, classes): each SVM's signed distance, positive for its condition."""
+        Z = self.scaler_.transform(np.asarray(X, dtype=float))
+        squared = (Z * Z).sum(axis=1)[:, None] + (self.support_vectors_ ** 2).sum(axis=1)[None, :] \
+            - 2 * Z @ self.support_vectors_.T
+        return np.exp(-self.gamma_ * squared) @ self.coef_ + self.intercept_
+
+    def predict_proba(self, X) -> np.ndarray:
+        # Platt (libsvm's sigmoid_predict, on its own decision value, -G_i): P_i = 1 / (1 + exp(A G_i - B))
+        scores = 1.0 / (1.0 + np.exp(self.platt_[:, 0] * self.decision_function(X) - self.platt_[:, 1]))
+        return scores / scores.sum(axis=1, keepdims=True)
+
+    def predict(self, X) -> np.ndarray:
+        return np.argmax(self.predict_proba(X), axis=1)
+
+
+def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
+    """The one-vs-rest SVM as an explicit ONNX graph in double precision: standardise, squared
+    distances to the support vectors, the RBF kernel, every SVM's decision value in one MatMul,
+    the Platt sigmoids, normalised; ArgMax for the label."""
+    f64 = np.float64
+    vectors = model.support_vectors_
+    inits = [
+        numpy_helper.from_array(model.scaler_.mean_.astype(f64), "mean"),
+        numpy_helper.from_array(model.scaler_.scale_.astype(f64), "scale"),
+        numpy_helper.from_array(np.ascontiguousarray(vectors.T, dtype=f64), "vectors_t"),
+        numpy_helper.from_array((vectors ** 2).sum(axis=1).astype(f64), "vector_norms"),
+        numpy_helper.from_array(np.array(-2.0, dtype=f64), "minus_two"),
+        numpy_helper.from_array(np.array(-model.gamma_, dtype=f64), "minus_gamma"),
+        numpy_helper.from_array(model.coef_.astype(f64), "coef"),
+        numpy_helper.from_array(model.intercept_.astype(f64), "intercept"),
+        numpy_helper.from_array(model.platt_[:, 0].astype(f64), "platt_a"),
+        numpy_helper.from_array(model.platt_[:, 1].astype(f64), "platt_b"),
+        numpy_helper.from_array(np.array([1], dtype=np.int64), "axis_1"),
+    ]
+    nodes = [
+        helper.make_node("Cast", ["features"], ["features_64"], to=TensorProto.DOUBLE),
+        helper.make_node("Sub", ["features_64", "mean"], ["centred"]),
+        helper.make_node("Div", ["centred", "scale"], ["standard"]),
+        helper.make_node("Mul", ["standard", "standard"], ["standard_squared"]),
+        helper.make_node("ReduceSum", ["standard_squared", "axis_1"], ["norms"], keepdims=1),
+        helper.make_node("MatMul", ["standard", "vectors_t"], ["dots"]),
+        helper.make_node("Mul", ["dots", "minus_two"], ["cross"]),
+        helper.make_node("Add", ["cross", "norms"], ["partial"]),
+        helper.make_node("Add", ["partial", "vector_norms"], ["squared"]),
+        helper.make_node("Mul", ["squared", "minus_gamma"], ["exponent"]),
+        helper.make_node("Exp", ["exponent"], ["kernel"]),
+        helper.make_node("MatMul", ["kernel", "coef"], ["weighted"]),
+        helper.make_node("Add", ["weighted", "intercept"], ["decision"]),
+        helper.make_node("Mul", ["decision", "platt_a"], ["scaled"]),
+        helper.make_node("Sub", ["platt_b", "scaled"], ["logit"]),
+        helper.make_node("Sigmoid", ["logit"], ["scores"]),
+        helper.make_node("ReduceSum", ["scores", "axis_1"], ["total"], keepdims=1),
+        helper.make_node("Div", ["scores", "total"], ["probabilities_64"]),
+        helper.make_node("ArgMax", ["probabilities_64"], ["label"], axis=1, keepdims=0),
+        helper.make_node("Cast", ["probabilities_64"], ["probabilities"], to=TensorProto.FLOAT),
+    ]
+    return _classifier_graph(nodes, inits, n_features, "rodpump_svm")
+
+
+# ---------------------------------------------------------------------------------------------
+# BPNN (a scikit-learn pipeline with its standardisation)
 
 
 def make_classifier(kind: str, params: dict | None = None, random_state: int = 0):
@@ -139,14 +241,7 @@ def make_classifier(kind: str, params: dict | None = None, random_state: int = 0
             hidden_layer_sizes=(HIDDEN_UNITS,), solver="lbfgs", max_iter=params.get("max_iter", 800),
             alpha=params.get("alpha", 1e-3), random_state=params.get("random_state", random_state)))])
     if kind == "svm":
-        # seed Eq. 38: one RBF SVM per condition, its cards positive and all others negative (an
-        # SVC alone would be libsvm's one-vs-one with pairwise-coupled probabilities); each SVM's
-        # score calibrated by Platt scaling, the card's condition the highest (predicted_labels)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)
-            svc = SVC(C=params.get("C", 10.0), gamma=params.get("gamma", "scale"), probability=True,
-                      random_state=random_state)
-        return Pipeline([("scale", StandardScaler()), ("svm", OneVsRestClassifier(svc))])
+        return OneVsRestSVM(C=params.get("C", 10.0), gamma=params.get("gamma", "scale"), random_state=random_state)
     if kind == "elm":
         return ELM(random_state=params.get("random_state", random_state), ridge=params.get("ridge", 1e-3),
                    weight_scale=params.get("weight_scale", 1.0),
@@ -165,13 +260,13 @@ def fit(kind: str, X: np.ndarray, y: np.ndarray, params: dict | None = None, ran
 def to_onnx(kind: str, model, n_features: int) -> bytes:
     if kind == "elm":
         return elm_to_onnx(model, n_features)
+    if kind == "svm":
+        return svm_to_onnx(model, n_features)
     from skl2onnx import to_onnx as skl_to_onnx  # noqa: PLC0415 - heavy import, only when exporting
 
     options = {id(model.steps[-1][1]): {"zipmap": False}}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # SVC's Platt attributes, read by the converter
-        proto = skl_to_onnx(model, np.zeros((1, n_features), dtype=np.float32), options=options,
-                            target_opset={"": 17, "ai.onnx.ml": 3})
+    proto = skl_to_onnx(model, np.zeros((1, n_features), dtype=np.float32), options=options,
+                        target_opset={"": 17, "ai.onnx.ml": 3})
     renames = {proto.graph.output[0].name: "label", proto.graph.output[1].name: "probabilities"}
     for node in proto.graph.node:
         node.output[:] = [renames.get(o, o) for o in node.output]

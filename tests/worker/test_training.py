@@ -1,7 +1,11 @@
 """Classifiers, their ONNX export (real files through onnxruntime) and a whole training run."""
 
+import warnings
+
 import numpy as np
 import pytest
+from sklearn.multiclass import OneVsRestClassifier
+from sklearn.svm import SVC
 
 from modelstore import ModelStore
 from rodpump.conditions import CONDITION_IDS
@@ -37,11 +41,22 @@ def test_onnx_export_reproduces_the_model(data, kind):
 
 
 def test_the_svm_is_one_vs_rest(data):
-    """Seed Eq. 38: one SVM per condition, that condition's cards against all the others."""
+    """Seed Eq. 38: one SVM per condition, that condition's cards against all the others; the
+    shared support vectors give each SVM's own decision value and Platt probability."""
     _, _, X, y, Xv, _ = data
-    svm = training.fit("svm", X, y).steps[-1][1]
-    assert len(svm.estimators_) == 16
-    assert all(list(e.classes_) == [0, 1] for e in svm.estimators_)
+    model = training.fit("svm", X, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        ovr = OneVsRestClassifier(SVC(C=10.0, probability=True, random_state=0)).fit(model.scaler_.transform(X), y)
+        Z = model.scaler_.transform(Xv)
+        decisions = np.stack([e.decision_function(Z) for e in ovr.estimators_], axis=1)
+        platt = np.stack([1 / (1 + np.exp(e.probA_[0] * e.decision_function(Z) - e.probB_[0]))
+                          for e in ovr.estimators_], axis=1)
+    assert len(ovr.estimators_) == 16 and all(list(e.classes_) == [0, 1] for e in ovr.estimators_)
+    assert np.allclose(model.decision_function(Xv), decisions, atol=1e-9)
+    assert np.allclose(model.predict_proba(Xv), platt / platt.sum(axis=1, keepdims=True), atol=1e-12)
+    # Platt's probability rises with the decision value: a card inside a condition's SVM scores high
+    assert (np.argmax(decisions, axis=1) == model.predict(Xv)).mean() > 0.95
 
 
 def test_a_wrong_export_is_refused(data):
