@@ -17,7 +17,7 @@ from onnx import TensorProto, helper, numpy_helper
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
-from sklearn.multiclass import OneVsRestClassifier
+from sklearn.calibration import CalibratedClassifierCV
 from sklearn.svm import SVC
 
 from rodpump.conditions import CONDITION_IDS
@@ -150,13 +150,21 @@ class OneVsRestSVM:
 
     def fit(self, X, y):
         X = np.asarray(X, dtype=float)
+        y = np.asarray(y)
         self.scaler_ = StandardScaler().fit(X)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # SVC's Platt scaling (probability=True)
-            ovr = OneVsRestClassifier(SVC(C=self.C, gamma=self.gamma, probability=True,
-                                          random_state=self.random_state)).fit(self.scaler_.transform(X), y)
-            svms = ovr.estimators_
-            self.platt_ = np.array([[e.probA_[0], e.probB_[0]] for e in svms])  # (classes, 2)
+        Z = self.scaler_.transform(X)
+        svms, platt = [], []
+        for condition in range(N_CLASSES):
+            # Platt's method as libsvm's probability=True does it (deprecated in scikit-learn 1.9):
+            # the sigmoid fitted to 5-fold cross-validated decision values, the SVM refitted on all
+            calibrated = CalibratedClassifierCV(
+                SVC(C=self.C, gamma=self.gamma, random_state=self.random_state), method="sigmoid", cv=5,
+                ensemble=False).fit(Z, (y == condition).astype(int))
+            fitted = calibrated.calibrated_classifiers_[0]
+            svms.append(fitted.estimator)
+            sigmoid = fitted.calibrators[0]  # P = 1 / (1 + exp(a G + b))
+            platt.append([sigmoid.a_, -sigmoid.b_])
+        self.platt_ = np.array(platt)  # (classes, 2): A, B of P_i = 1 / (1 + exp(A G_i - B))
         self.gamma_ = float(svms[0]._gamma)  # the same training cards for every SVM: one gamma
         vectors, where = np.unique(np.concatenate([e.support_vectors_ for e in svms]), axis=0, return_inverse=True)
         self.support_vectors_ = vectors
@@ -177,7 +185,6 @@ class OneVsRestSVM:
         return np.exp(-self.gamma_ * squared) @ self.coef_ + self.intercept_
 
     def predict_proba(self, X) -> np.ndarray:
-        # Platt (libsvm's sigmoid_predict, on its own decision value, -G_i): P_i = 1 / (1 + exp(A G_i - B))
         scores = 1.0 / (1.0 + np.exp(self.platt_[:, 0] * self.decision_function(X) - self.platt_[:, 1]))
         return scores / scores.sum(axis=1, keepdims=True)
 

@@ -1,10 +1,8 @@
 """Classifiers, their ONNX export (real files through onnxruntime) and a whole training run."""
 
-import warnings
-
 import numpy as np
 import pytest
-from sklearn.multiclass import OneVsRestClassifier
+from sklearn.calibration import CalibratedClassifierCV
 from sklearn.svm import SVC
 
 from modelstore import ModelStore
@@ -45,14 +43,10 @@ def test_the_svm_is_one_vs_rest(data):
     shared support vectors give each SVM's own decision value and Platt probability."""
     _, _, X, y, Xv, _ = data
     model = training.fit("svm", X, y)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        ovr = OneVsRestClassifier(SVC(C=10.0, probability=True, random_state=0)).fit(model.scaler_.transform(X), y)
-        Z = model.scaler_.transform(Xv)
-        decisions = np.stack([e.decision_function(Z) for e in ovr.estimators_], axis=1)
-        platt = np.stack([1 / (1 + np.exp(e.probA_[0] * e.decision_function(Z) - e.probB_[0]))
-                          for e in ovr.estimators_], axis=1)
-    assert len(ovr.estimators_) == 16 and all(list(e.classes_) == [0, 1] for e in ovr.estimators_)
+    Z, Zv = model.scaler_.transform(X), model.scaler_.transform(Xv)
+    decisions = np.stack([SVC(C=10.0, random_state=0).fit(Z, y == c).decision_function(Zv) for c in range(16)], axis=1)
+    platt = np.stack([CalibratedClassifierCV(SVC(C=10.0, random_state=0), method="sigmoid", cv=5, ensemble=False)
+                      .fit(Z, y == c).predict_proba(Zv)[:, 1] for c in range(16)], axis=1)
     assert np.allclose(model.decision_function(Xv), decisions, atol=1e-9)
     assert np.allclose(model.predict_proba(Xv), platt / platt.sum(axis=1, keepdims=True), atol=1e-12)
     # Platt's probability rises with the decision value: a card inside a condition's SVM scores high
