@@ -157,9 +157,14 @@ class OneVsRestSVM:
         for condition in range(N_CLASSES):
             # Platt's method as libsvm's probability=True does it (deprecated in scikit-learn 1.9):
             # the sigmoid fitted to 5-fold cross-validated decision values, the SVM refitted on all
+            # (fewer folds where a condition has fewer cards, as in the genetic search's subsets)
+            members = (y == condition).astype(int)
+            folds = int(min(5, np.bincount(members, minlength=2).min()))
+            if folds < 2:
+                raise ValueError(f"the SVM of condition {condition} needs at least 2 cards of it and 2 others")
             calibrated = CalibratedClassifierCV(
-                SVC(C=self.C, gamma=self.gamma, random_state=self.random_state), method="sigmoid", cv=5,
-                ensemble=False).fit(Z, (y == condition).astype(int))
+                SVC(C=self.C, gamma=self.gamma, random_state=self.random_state), method="sigmoid", cv=folds,
+                ensemble=False).fit(Z, members)
             fitted = calibrated.calibrated_classifiers_[0]
             svms.append(fitted.estimator)
             sigmoid = fitted.calibrators[0]  # P = 1 / (1 + exp(a G + b))

@@ -53,6 +53,14 @@ def test_the_svm_is_one_vs_rest(data):
     assert (np.argmax(decisions, axis=1) == model.predict(Xv)).mean() > 0.95
 
 
+def test_the_svm_calibrates_a_condition_with_few_cards(data):
+    """The genetic search fits on three quarters of the training set: a condition may keep few."""
+    _, _, X, y, Xv, _ = data
+    keep = np.concatenate([np.flatnonzero(y != 3), np.flatnonzero(y == 3)[:3]])
+    model = training.fit("svm", X[keep], y[keep])
+    assert model.predict_proba(Xv).shape == (len(Xv), 16)
+
+
 def test_a_wrong_export_is_refused(data):
     _, _, X, y, Xv, _ = data
     elm = training.fit("elm", X, y)
