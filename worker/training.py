@@ -189,18 +189,27 @@ class OneVsRestSVM:
             - 2 * Z @ self.support_vectors_.T
         return np.exp(-self.gamma_ * squared) @ self.coef_ + self.intercept_
 
+    def log_scores(self, X) -> np.ndarray:
+        """log P_i, P_i = 1 / (1 + exp(A G_i - B)) each SVM's Platt probability, as log sigmoid(t) =
+        min(t, 0) - log(1 + exp(-|t|)): exact where P_i itself would round to 0 for a card far from
+        every SVM (all sixteen would, and their normalisation would be 0 / 0)."""
+        t = self.platt_[:, 1] - self.platt_[:, 0] * self.decision_function(X)
+        return np.minimum(t, 0.0) - np.log(1.0 + np.exp(-np.abs(t)))
+
     def predict_proba(self, X) -> np.ndarray:
-        scores = 1.0 / (1.0 + np.exp(self.platt_[:, 0] * self.decision_function(X) - self.platt_[:, 1]))
+        scores = self.log_scores(X)
+        scores = np.exp(scores - scores.max(axis=1, keepdims=True))  # the normalised P_i, a softmax of log P_i
         return scores / scores.sum(axis=1, keepdims=True)
 
     def predict(self, X) -> np.ndarray:
-        return np.argmax(self.predict_proba(X), axis=1)
+        return np.argmax(self.log_scores(X), axis=1)
 
 
 def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
     """The one-vs-rest SVM as an explicit ONNX graph in double precision: standardise, squared
     distances to the support vectors, the RBF kernel, every SVM's decision value in one MatMul,
-    the Platt sigmoids, normalised; ArgMax for the label."""
+    the Platt sigmoids' logarithms (:meth:`OneVsRestSVM.log_scores`), normalised by a Softmax;
+    ArgMax for the label."""
     f64 = np.float64
     vectors = model.support_vectors_
     inits = [
@@ -215,6 +224,8 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
         numpy_helper.from_array(model.platt_[:, 0].astype(f64), "platt_a"),
         numpy_helper.from_array(model.platt_[:, 1].astype(f64), "platt_b"),
         numpy_helper.from_array(np.array([1], dtype=np.int64), "axis_1"),
+        numpy_helper.from_array(np.array(0.0, dtype=f64), "zero"),
+        numpy_helper.from_array(np.array(1.0, dtype=f64), "one"),
     ]
     nodes = [
         helper.make_node("Cast", ["features"], ["features_64"], to=TensorProto.DOUBLE),
@@ -232,10 +243,16 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
         helper.make_node("Add", ["weighted", "intercept"], ["decision"]),
         helper.make_node("Mul", ["decision", "platt_a"], ["scaled"]),
         helper.make_node("Sub", ["platt_b", "scaled"], ["logit"]),
-        helper.make_node("Sigmoid", ["logit"], ["scores"]),
-        helper.make_node("ReduceSum", ["scores", "axis_1"], ["total"], keepdims=1),
-        helper.make_node("Div", ["scores", "total"], ["probabilities_64"]),
-        helper.make_node("ArgMax", ["probabilities_64"], ["label"], axis=1, keepdims=0),
+        # log sigmoid(t) = min(t, 0) - log(1 + exp(-|t|)) (onnxruntime has no double Softplus)
+        helper.make_node("Min", ["logit", "zero"], ["negative_part"]),
+        helper.make_node("Abs", ["logit"], ["magnitude"]),
+        helper.make_node("Neg", ["magnitude"], ["minus_magnitude"]),
+        helper.make_node("Exp", ["minus_magnitude"], ["tail"]),
+        helper.make_node("Add", ["tail", "one"], ["one_plus_tail"]),
+        helper.make_node("Log", ["one_plus_tail"], ["log_one_plus_tail"]),
+        helper.make_node("Sub", ["negative_part", "log_one_plus_tail"], ["log_scores"]),
+        helper.make_node("Softmax", ["log_scores"], ["probabilities_64"], axis=1),
+        helper.make_node("ArgMax", ["log_scores"], ["label"], axis=1, keepdims=0),
         helper.make_node("Cast", ["probabilities_64"], ["probabilities"], to=TensorProto.FLOAT),
     ]
     return _classifier_graph(nodes, inits, n_features, "rodpump_svm")
@@ -372,9 +389,12 @@ def optimised_params(kind: str, X: np.ndarray, y: np.ndarray, rng: np.random.Gen
     training set. ELM: its input weights and biases (as the seed); SVM: the kernel's C and gamma
     (as the seed); BPNN: the weight decay and the initial weights' seed (a full weight-level
     search per BP run would take far longer than a training job may)."""
+    # a quarter of each condition's cards held out: a quarter of all at random can leave a
+    # condition almost nothing to fit on (the SVM's calibration needs two of its cards)
     held = rng.permutation(len(y))
-    cut = len(y) // 4
-    fit_idx, check_idx = held[cut:], held[:cut]
+    by_condition = [held[y[held] == c] for c in np.unique(y)]
+    check_idx = np.concatenate([cards[:len(cards) // 4] for cards in by_condition])
+    fit_idx = np.concatenate([cards[len(cards) // 4:] for cards in by_condition])
     Xf, yf, Xc, yc = X[fit_idx], y[fit_idx], X[check_idx], y[check_idx]
     k = X.shape[1]
     if kind == "elm":

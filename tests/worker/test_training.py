@@ -110,3 +110,25 @@ def test_genetic_search_minimises():
     best, score, history = training.genetic_search(lambda g: float(np.sum((g - 0.3) ** 2)),
                                                    np.array([[-1.0, 1.0]] * 3), rng, 16, 15)
     assert score < 0.01 and np.allclose(best, 0.3, atol=0.1)
+
+
+def test_the_svm_answers_a_card_unlike_any_it_was_trained_on(data):
+    """Far from every support vector each Platt probability can round to 0: the answer must still
+    be a probability vector, the same from ONNX as in memory."""
+    _, _, X, y, Xv, _ = data
+    model = training.fit("svm", X, y)
+    model.intercept_ = model.intercept_ - 60.0  # every SVM's score far below its training range
+    far = Xv[:8]
+    onnx_bytes = training.to_onnx("svm", model, X.shape[1])
+    labels, probabilities = training.onnx_session(onnx_bytes).run(None, {"features": far.astype(np.float32)})
+    expected = model.predict_proba(far)
+    assert np.isfinite(expected).all() and np.allclose(expected.sum(axis=1), 1.0)
+    assert np.allclose(probabilities, expected, atol=1e-6) and (labels == model.predict(far)).all()
+
+
+def test_the_genetic_search_holds_out_a_quarter_of_each_condition(data):
+    _, _, X, y, _, _ = data
+    keep = np.concatenate([np.flatnonzero(y == c)[:8] for c in range(16)])  # the smallest training set
+    for seed in (100, 1):  # 100: a random quarter of all would leave a condition one card to fit on
+        params, history = training.optimised_params("svm", X[keep], y[keep], np.random.default_rng(seed))
+        assert params["C"] > 0 and history
