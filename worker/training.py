@@ -14,10 +14,10 @@ from typing import Callable
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
+from sklearn.calibration import CalibratedClassifierCV
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
-from sklearn.calibration import CalibratedClassifierCV
 from sklearn.svm import SVC
 
 from rodpump.conditions import CONDITION_IDS
@@ -173,6 +173,7 @@ class OneVsRestSVM:
         self.gamma_ = float(svms[0]._gamma)  # the same training cards for every SVM: one gamma
         vectors, where = np.unique(np.concatenate([e.support_vectors_ for e in svms]), axis=0, return_inverse=True)
         self.support_vectors_ = vectors
+        self.vector_norms_ = (vectors ** 2).sum(axis=1)  # |s|^2 of the kernel's |z - s|^2, once
         self.coef_ = np.zeros((len(vectors), len(svms)))
         start = 0
         for i, e in enumerate(svms):
@@ -185,8 +186,7 @@ class OneVsRestSVM:
     def decision_function(self, X) -> np.ndarray:
         """G_i of each card (B, classes): each SVM's signed distance, positive for its condition."""
         Z = self.scaler_.transform(np.asarray(X, dtype=float))
-        squared = (Z * Z).sum(axis=1)[:, None] + (self.support_vectors_ ** 2).sum(axis=1)[None, :] \
-            - 2 * Z @ self.support_vectors_.T
+        squared = (Z * Z).sum(axis=1)[:, None] + self.vector_norms_[None, :] - 2 * Z @ self.support_vectors_.T
         return np.exp(-self.gamma_ * squared) @ self.coef_ + self.intercept_
 
     def log_scores(self, X) -> np.ndarray:
@@ -216,7 +216,7 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
         numpy_helper.from_array(model.scaler_.mean_.astype(f64), "mean"),
         numpy_helper.from_array(model.scaler_.scale_.astype(f64), "scale"),
         numpy_helper.from_array(np.ascontiguousarray(vectors.T, dtype=f64), "vectors_t"),
-        numpy_helper.from_array((vectors ** 2).sum(axis=1).astype(f64), "vector_norms"),
+        numpy_helper.from_array(model.vector_norms_.astype(f64), "vector_norms"),
         numpy_helper.from_array(np.array(-2.0, dtype=f64), "minus_two"),
         numpy_helper.from_array(np.array(-model.gamma_, dtype=f64), "minus_gamma"),
         numpy_helper.from_array(model.coef_.astype(f64), "coef"),
@@ -321,8 +321,8 @@ def verify_export(model, onnx_bytes: bytes, X: np.ndarray) -> dict:
     probabilities within 1e-4; raises :class:`ExportMismatch` otherwise."""
     X32 = np.asarray(X, dtype=np.float32)
     labels, probabilities = onnx_session(onnx_bytes).run(["label", "probabilities"], {"features": X32})
-    expected_labels = predicted_labels(model, X32.astype(float))
     expected_prob = model.predict_proba(X32.astype(float))
+    expected_labels = np.argmax(expected_prob, axis=1)  # predicted_labels, from the probabilities already made
     mismatches = int(np.sum(labels.astype(int) != np.asarray(expected_labels).astype(int)))
     worst = float(np.max(np.abs(probabilities - expected_prob)))
     if mismatches > LABEL_TOLERANCE or worst > PROBABILITY_TOLERANCE:
