@@ -36,18 +36,39 @@ _INT32 = 2**31 - 1
 def encode(record: dict) -> bytes:
     """A record as stored: its card's position_m [m] and load_n [N] as int32 counts after the JSON
     (the card's other entries, such as time_s [s], stay in the JSON)."""
-    card = record.get("card")
-    if card is None:
-        return orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY)
-    position = np.rint(np.asarray(card["position_m"], dtype=float) * POSITION_COUNTS_PER_M)
-    load = np.rint(np.asarray(card["load_n"], dtype=float) * LOAD_COUNTS_PER_N)
-    counts = np.concatenate([position, load])
-    rest = {k: v for k, v in card.items() if k not in ("position_m", "load_n")}
-    if counts.size and not np.abs(counts).max() <= _INT32:  # NaN never reaches here: the checks refuse it
-        numbers = {"position_m": position / POSITION_COUNTS_PER_M, "load_n": load / LOAD_COUNTS_PER_N}
-        return orjson.dumps({**record, "card": numbers | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
-    head = orjson.dumps({**record, "card": {"points": position.size} | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
-    return head + b"\n" + counts.astype("<i4").tobytes()
+    return encode_records([record])[0]
+
+
+def encode_records(records: list[dict]) -> list[bytes]:
+    """:func:`encode` of many records, the samples of all their cards converted in one pass (per
+    card, those numpy calls cost more than the conversion itself)."""
+    carded = [k for k, r in enumerate(records) if r.get("card") is not None]
+    out = [orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY) if r.get("card") is None else b"" for r in records]
+    if not carded:
+        return out
+    # each card's positions then its loads, end to end, with the factor of each sample
+    series = [np.asarray(records[k]["card"][name], dtype=float) for k in carded for name in ("position_m", "load_n")]
+    sizes = np.array([s.size for s in series])
+    factors = np.tile([POSITION_COUNTS_PER_M, LOAD_COUNTS_PER_N], len(carded))
+    counts = np.rint(np.concatenate(series) * np.repeat(factors, sizes))
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
+    # NaN never reaches here (the checks refuse it); a batch beyond int32 is rare: then card by card
+    whole_batch_fits = not counts.size or np.abs(counts).max() <= _INT32
+    samples = (counts if whole_batch_fits else np.clip(counts, -_INT32, _INT32)).astype("<i4").tobytes()
+    for j, k in enumerate(carded):
+        card = records[k]["card"]
+        rest = {name: v for name, v in card.items() if name not in ("position_m", "load_n")}
+        points = int(sizes[2 * j])
+        span = slice(starts[2 * j], ends[2 * j + 1])
+        if whole_batch_fits or not counts[span].size or np.abs(counts[span]).max() <= _INT32:
+            head = orjson.dumps({**records[k], "card": {"points": points} | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
+            out[k] = head + b"\n" + samples[4 * span.start:4 * span.stop]
+        else:
+            numbers = {"position_m": counts[starts[2 * j]:ends[2 * j]] / POSITION_COUNTS_PER_M,
+                       "load_n": counts[starts[2 * j + 1]:ends[2 * j + 1]] / LOAD_COUNTS_PER_N}
+            out[k] = orjson.dumps({**records[k], "card": numbers | rest}, option=orjson.OPT_SERIALIZE_NUMPY)
+    return out
 
 
 def decode(value: bytes) -> dict:
@@ -86,9 +107,9 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     full Redis refuses the lot, rather than leaving records no history lists)."""
     by_well: dict[str, dict[str, float]] = {}
     with redis.pipeline(transaction=True) as pipe:
-        for r in records:
+        for r, value in zip(records, encode_records(records)):
             # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
-            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]), encode(r), "NX")
+            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]), value, "NX")
             # the first of a card_id posted twice keeps its place, as SET NX keeps its record
             by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
         for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place

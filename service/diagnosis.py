@@ -4,8 +4,8 @@ model, card quantities, the records to store."""
 from __future__ import annotations
 
 import logging
+import os
 import time
-import uuid
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
@@ -18,6 +18,7 @@ from rodpump.features import card_features
 from rodpump.wells import UNITS
 
 from .errors import ApiError
+from .jobs import iso_utc
 
 log = logging.getLogger("rodpump.service")
 
@@ -64,12 +65,20 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
     usable_wells = [well_ids[k] for k in usable]
     strokes = np.array([np.nan if w is None else wells[w].stroke_length for w in usable_wells])
     position, load = prepare_cards(measured, PREPARED_POINTS) if usable else (np.empty((0, PREPARED_POINTS)),) * 2
+    new_ids = iter(_new_card_ids(sum(not cards[k].card_id for k in usable)))
     checked = CheckedCards(
-        card_ids=[cards[k].card_id or uuid.uuid4().hex for k in usable], well_ids=usable_wells, measured=measured,
+        card_ids=[cards[k].card_id or next(new_ids) for k in usable], well_ids=usable_wells, measured=measured,
         measured_at=stamps, received=[received[k] for k in usable], position=position, load=load,
         quality=card_qualities(measured, strokes) if usable else [],
     )
     return checked, errors
+
+
+def _new_card_ids(count: int) -> list[str]:
+    """``count`` random 128-bit card ids, 32 hex digits each as uuid4().hex, from one read of the
+    system's random source (uuid4 reads it once per id)."""
+    digits = os.urandom(16 * count).hex()
+    return [digits[32 * i:32 * (i + 1)] for i in range(count)]
 
 
 def _groups(keys: list) -> dict:
@@ -139,7 +148,8 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             continue
         condition_id, probabilities = result
         span = slice(starts[k], starts[k] + lengths[k])
-        measured_at = cards.measured_at[k]
+        measured_at, received = cards.measured_at[k], cards.received[k]
+        received_at = iso_utc(received)  # a card without its own time stamp is measured when received
         out.append({
             "card_id": cards.card_ids[k],
             "well_id": cards.well_ids[k],
@@ -150,9 +160,9 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             "feature_set": models[k].meta["feature_set"],
             "quality": cards.quality[k],
             "analysis": analysis,
-            "measured_at": measured_at.isoformat().replace("+00:00", "Z"),
+            "measured_at": received_at if measured_at is received else iso_utc(measured_at),
             "measured_at_epoch": measured_at.timestamp(),
-            "received_at": cards.received[k].isoformat().replace("+00:00", "Z"),
+            "received_at": received_at,
             "latency_ms": round(1e3 * (now - started[k]), 3),
             "card": {"position_m": position[span], "load_n": load[span], "time_s": cards.measured.time[k]},
         })

@@ -36,7 +36,8 @@ def enqueue(redis: Redis, settings: Settings, queue_name: str, func: str, *args,
     )
 
 
-def _iso(value: datetime | None) -> str | None:
+def iso_utc(value: datetime | None) -> str | None:
+    """A UTC time stamp as ISO 8601 with ``Z`` (None for none)."""
     return value.isoformat().replace("+00:00", "Z") if value else None
 
 
@@ -74,9 +75,9 @@ def describe_job(job: Job) -> dict:
         "queue": job.origin,
         "status": status,
         "progress": job.meta.get("progress", {"fraction": 0.0, "stage": status}),
-        "enqueued_at": _iso(job.enqueued_at),
-        "started_at": _iso(job.started_at),
-        "ended_at": _iso(job.ended_at),
+        "enqueued_at": iso_utc(job.enqueued_at),
+        "started_at": iso_utc(job.started_at),
+        "ended_at": iso_utc(job.ended_at),
         "retries_left": job.retries_left,
         "result": None,
         "error": None,

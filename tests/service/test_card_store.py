@@ -71,8 +71,11 @@ def test_records_in_the_json_only_format_read_as_before(redis_server):
     redis.set(card_store.card_key(well, "old"), orjson.dumps(old))
     assert card_store.get(redis, well, "old") == old
     far = _card_record(well, "far", [0.0, 3e4, 1.0], [1e4, 2e4, 1.5e4])  # 30 km: beyond int32 counts of 10 um
-    assert card_store.save(redis, [far], limit=10) == [True]
+    near = _card_record(well, "near", [0.0, 1.5, 3.0], [1e4, 2e4, 1.5e4])  # saved with it, as int32 counts
+    assert card_store.save(redis, [near, far], limit=10) == [True, True]
     assert card_store.get(redis, well, "far")["card"]["position_m"] == [0.0, 3e4, 1.0]
+    assert card_store.get(redis, well, "near")["card"] == near["card"]
+    assert b"[" not in redis.get(card_store.card_key(well, "near")).partition(b"\n")[0]
     assert card_store.existing(redis, [(well, "old"), (well, "far")]) == {
         (well, "old"): old, (well, "far"): card_store.get(redis, well, "far")}
 
