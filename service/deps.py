@@ -13,6 +13,7 @@ from .errors import ApiError
 from .metrics import Metrics
 from .registry import ModelRegistry
 from .settings import Settings
+from .store import WellCache
 
 WELL_ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 
@@ -27,8 +28,13 @@ async def get_redis(request: Request) -> Redis:
     return request.app.state.redis
 
 
+async def get_well_cache(request: Request) -> WellCache:
+    return request.app.state.well_cache
+
+
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
 RedisDep = Annotated[Redis, Depends(get_redis)]
+WellCacheDep = Annotated[WellCache, Depends(get_well_cache)]
 WellId = Annotated[str, Path(pattern=WELL_ID_PATTERN, description="letters, digits, . _ -; at most 64")]
 
 
@@ -79,6 +85,7 @@ class Intake:
     settings: Settings
     registry: ModelRegistry
     metrics: Metrics
+    well_cache: WellCache
 
 
 def intake_for(*roles: str):

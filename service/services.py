@@ -42,10 +42,14 @@ def _out(stored: store.StoredWell) -> dict:
     return {**stored.as_dict(), "summary": well_summary(stored.well)}
 
 
-def register_well(redis: Redis, well_id: str, body: dict[str, Any]) -> tuple[dict, bool]:
-    """Validate (WellError -> 422 naming the field) and store; nothing is written if invalid."""
+def register_well(redis: Redis, well_id: str, body: dict[str, Any],
+                  well_cache: store.WellCache | None = None) -> tuple[dict, bool]:
+    """Validate (WellError -> 422 naming the field) and store; nothing is written if invalid.
+    The card intake's ``well_cache`` forgets the well: its next card reads the new one."""
     well = well_from_dict(body)
     stored, created = store.put_well(redis, well_id, well)
+    if well_cache is not None:
+        well_cache.forget(well_id)
     return _out(stored), created
 
 
@@ -188,30 +192,39 @@ def _models(registry, well_ids) -> dict:
     return models
 
 
-def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) -> tuple[dict, dict]:
-    """The wells and the stored records of re-posted card ids (well id, card id), in one round trip."""
-    if not well_ids:
-        return {}, {}
+def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]],
+                      well_cache: store.WellCache | None) -> tuple[dict, dict]:
+    """The wells (those ``well_cache`` holds fresh, the others from Redis) and the stored records of
+    re-posted card ids (well id, card id), in one round trip, or none when Redis has nothing to add."""
+    wells = well_cache.fresh(well_ids) if well_cache is not None else {}
+    missing = [w for w in well_ids if w not in wells]
+    if not missing and not cards:
+        return wells, {}
     with redis.pipeline(transaction=False) as pipe:
-        store.queue_wells(pipe, well_ids)
+        store.queue_wells(pipe, missing)
         card_store.queue_existing(pipe, cards)
         replies = pipe.execute()
-    wells, stored = replies[:len(well_ids)], replies[len(well_ids):]
-    return store.wells_from(well_ids, wells), card_store.existing_from(cards, stored[0] if stored else [])
+    read = store.wells_from(missing, replies[:len(missing)])
+    if well_cache is not None:
+        well_cache.remember(read)
+    stored = replies[len(missing):]
+    return wells | read, card_store.existing_from(cards, stored[0] if stored else [])
 
 
-def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
+def diagnose_submitted(redis, registry, settings, metrics, items: list,
+                       well_cache: store.WellCache | None = None) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
     (well_id or None, card, started, received); returns a result dict or an exception per item.
 
     The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
     feature matrix per feature set, one ONNX call per model, the card quantities of all wells
-    in one pass, and two Redis round trips (the wells with the re-posted card ids, then the new
-    records). A well whose model cannot serve fails its own cards only."""
+    in one pass, and at most two Redis round trips: the wells (those ``well_cache`` does not hold
+    fresh) with the re-posted card ids, then the new records. A well whose model cannot serve
+    fails its own cards only."""
     results: list = [None] * len(items)
     registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
     keyed = [(w, card.card_id) for w, card, *_ in items if w is not None and card.card_id]
-    wells, known = _wells_and_stored(redis, registered, keyed)
+    wells, known = _wells_and_stored(redis, registered, keyed, well_cache)
     for i, (well_id, card, *_) in enumerate(items):
         if well_id is not None and wells[well_id] is None:
             results[i] = NotFound("well", well_id)
@@ -251,12 +264,13 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     return results
 
 
-def diagnose_batch(redis, registry, settings, metrics, cards) -> dict:
+def diagnose_batch(redis, registry, settings, metrics, cards, well_cache: store.WellCache | None = None) -> dict:
     started = time.perf_counter()
     received = datetime.now(timezone.utc)
     if len(cards) > settings.max_batch_cards:
         raise ApiError(422, "too_many_cards", f"cards: {len(cards)} cards; at most {settings.max_batch_cards}", "cards")
-    results = diagnose_submitted(redis, registry, settings, metrics, [(c.well_id, c, started, received) for c in cards])
+    results = diagnose_submitted(redis, registry, settings, metrics, [(c.well_id, c, started, received) for c in cards],
+                                 well_cache)
     items = []
     for i, r in enumerate(results):
         if isinstance(r, ApiError):

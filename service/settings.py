@@ -24,6 +24,9 @@ class Settings(BaseSettings):
         description="where the fleet model is read when MODEL_DIR has none (the one shipped with the code)",
     )
     card_history_limit: int = Field(5000, ge=10, description="cards kept per well in the history (oldest dropped)")
+    well_cache_s: float = Field(
+        1.0, ge=0, description="how long the card intake reuses a well's parameters read from Redis [s]: a PUT "
+        "applies at once on the API process that took it, within this time on the others; 0: read for every batch")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch")
     train_timeout_s: int = Field(900, ge=30, description="RQ timeout of a training job [s]")
     invert_timeout_s: int = Field(300, ge=10, description="RQ timeout of a production inversion [s]")

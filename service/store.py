@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 from redis import Redis
 
@@ -65,6 +66,31 @@ def get_well(redis: Redis, well_id: str) -> StoredWell | None:
         return None
     return StoredWell(well_id, _parsed_well(well_id, record[b"data"]), float(record[b"created_at"]),
                       float(record[b"updated_at"]))
+
+
+class WellCache:
+    """Wells as the card intake last read them, reused for ``max_age_s`` [s] (monotonic
+    ``clock``): a batch of cards needs its wells' parameters, which change seldom, and reading them
+    for every batch costs a Redis round trip while the intake waits. A PUT applies at once on
+    the process that took it (:meth:`forget`), and within ``max_age_s`` on the others; a well
+    not found is not remembered (registering one applies at once everywhere)."""
+
+    def __init__(self, max_age_s: float, clock: Callable[[], float] = time.monotonic):
+        self.max_age_s = max_age_s
+        self.clock = clock
+        self._wells: dict[str, tuple[float, Well]] = {}
+
+    def fresh(self, well_ids: list[str]) -> dict[str, Well]:
+        """Those of ``well_ids`` read less than ``max_age_s`` ago."""
+        oldest = self.clock() - self.max_age_s
+        return {w: entry[1] for w in well_ids if (entry := self._wells.get(w)) is not None and entry[0] > oldest}
+
+    def remember(self, wells: dict[str, Well | None]) -> None:
+        now = self.clock()
+        self._wells.update((w, (now, well)) for w, well in wells.items() if well is not None)
+
+    def forget(self, well_id: str) -> None:
+        self._wells.pop(well_id, None)
 
 
 def queue_wells(pipe, well_ids: list[str]) -> None:

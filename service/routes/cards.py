@@ -68,7 +68,7 @@ async def post_batch(request: Request, intake: ScadaIntake) -> Response:
     """Many cards of many wells in one call; per-item results or errors, in order."""
     batch = parse_body(CardBatch, await request.body())
     result = await run_in_threadpool(diagnose_batch, intake.redis, intake.registry, intake.settings, intake.metrics,
-                                     batch.cards)
+                                     batch.cards, intake.well_cache)
     return Response(orjson.dumps(result), media_type="application/json")
 
 

@@ -15,13 +15,14 @@ from redis.client import Pipeline
 
 from rodpump.conditions import CONDITION_IDS
 from rodpump.solver import simulate_conditions
+from rodpump.wells import well_from_dict, well_to_dict
 from service import store
 from service.diagnosis import classify
 from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
 from service.schemas import CardIn
-from service.services import diagnose_submitted
+from service.services import diagnose_submitted, register_well
 from service.settings import Settings
 from tests.conftest import load_example
 
@@ -109,6 +110,18 @@ def test_quality_flags(http, trained):
     half = len(card["position"]) // 2
     open_card = {"position": card["position"][:half + 60], "load": card["load"][:half + 60]}
     assert "not_closed" in http.post(f"/v1/wells/{WELL_ID}/cards", json=open_card).json()["quality"]
+
+
+def test_a_replaced_well_applies_to_the_next_card(http, trained):
+    """The intake reuses the wells it read (WELL_CACHE_S), but a PUT applies at once."""
+    well, _, _ = trained
+    card = measured_cards(well, ["normal"])[0]
+    data = json.loads(WELL_01)
+    assert http.put("/v1/wells/diag-replaced", json=data).status_code in (200, 201)
+    assert "stroke_mismatch" not in http.post("/v1/wells/diag-replaced/cards", json=card).json()["quality"]
+    assert http.put("/v1/wells/diag-replaced", json={**data, "stroke_length_m": 2 * data["stroke_length_m"]}
+                    ).status_code == 200
+    assert "stroke_mismatch" in http.post("/v1/wells/diag-replaced/cards", json=card).json()["quality"]
 
 
 def test_batch_of_many_wells(http, trained):
@@ -366,3 +379,40 @@ def test_a_batch_costs_two_round_trips_whatever_its_wells_and_reposts(redis_serv
     results = diagnose_submitted(redis, registry, settings, metrics, again)
     assert [r["stored"] for r in results[:3]] == [False, False, True] and isinstance(results[3], NotFound)
     assert _RoundTrips.trips == 2
+
+
+def test_new_cards_of_known_wells_cost_one_round_trip_and_a_put_applies_at_once(redis_server, tmp_path):
+    """The intake reuses the wells it read within WELL_CACHE_S; a PUT through the service makes the
+    next card read the new well, and the others' wells are read again once they are too old."""
+    redis = _RoundTrips.from_url(redis_server.url)
+    well = load_example("seed_well_01")
+    store.put_well(redis, "cached-a", well)
+    store.put_well(redis, "cached-b", well)
+    r = simulate_conditions(well, ["normal"], 0.6, points=200)
+    card = CardIn(position=r.position[0].tolist(), load=r.load[0].tolist())
+    settings = Settings(redis_url=redis_server.url, model_dir=tmp_path)
+    registry, metrics = ModelRegistry(tmp_path, FLEET_DIR), Metrics(FastAPI())
+    clock = [0.0]
+    cache = store.WellCache(1.0, clock=lambda: clock[0])
+    now = datetime.now(timezone.utc)
+
+    def post(*well_ids):
+        _RoundTrips.trips = 0
+        results = diagnose_submitted(redis, registry, settings, metrics, [(w, card, 0.0, now) for w in well_ids], cache)
+        return results, _RoundTrips.trips
+
+    assert post("cached-a", "cached-b")[1] == 2  # the wells read, the records written
+    assert post("cached-a", "cached-b")[1] == 1  # the records written
+    deeper = {**well_to_dict(well), "stroke_length_m": 2 * well.stroke_length}
+    register_well(redis, "cached-a", deeper, cache)
+    results, trips = post("cached-a", "cached-b")
+    assert trips == 2 and "stroke_mismatch" in results[0]["quality"] and "stroke_mismatch" not in results[1]["quality"]
+    clock[0] = 0.5
+    assert post("cached-a", "cached-b")[1] == 1
+    store.put_well(redis, "cached-b", well_from_dict(deeper))  # another API process's PUT
+    clock[0] = 1.6  # a second after "cached-b" was last read
+    results, trips = post("cached-b")
+    assert trips == 2 and "stroke_mismatch" in results[0]["quality"]
+    assert isinstance(post("cached-none")[0][0], NotFound)  # an unknown well is looked up every time
+    store.put_well(redis, "cached-none", well)
+    assert post("cached-none")[0][0]["stored"]
