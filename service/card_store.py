@@ -103,24 +103,51 @@ def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str,
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
     whether it was new. One round trip for the lot, then trimming of each well's history.
-    One MULTI/EXEC: the records and their history entries are kept together or not at all (a
-    full Redis refuses the lot, rather than leaving records no history lists)."""
+
+    Each write is one MULTI/EXEC: the records and their history entries are kept together or not
+    at all (a full Redis refuses the lot, rather than leaving records no history lists). The
+    records go in one MSETNX, which writes all or, where one card id is already stored (a
+    concurrent post of the same card won), none; then a second transaction writes them card by
+    card with SET NX (the history entries the first wrote point at no record only until then).
+    Sixteen SETs cost the client far more than one MSETNX, and Redis little either way."""
+    if not records:
+        return []
+    values = [(card_key(r["well_id"], r["card_id"]), value) for r, value in zip(records, encode_records(records))]
     by_well: dict[str, dict[str, float]] = {}
+    for r in records:  # the first of a card_id posted twice keeps its place, as its record does
+        by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
+    if len(dict(values)) == len(values):  # MSETNX of a key twice would write its last value
+        all_new, counts = _write(redis, by_well, lambda pipe: pipe.execute_command(
+            "MSETNX", *[part for pair in values for part in pair]))
+        if all_new[0]:
+            created = [True] * len(records)
+            _trim_histories(redis, by_well, counts, limit)
+            return created
+    # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
+    created, counts = _write(redis, by_well, lambda pipe: [pipe.execute_command("SET", key, value, "NX")
+                                                           for key, value in values])
+    _trim_histories(redis, by_well, counts, limit)
+    return [bool(new) for new in created]
+
+
+def _write(redis: Redis, by_well: dict[str, dict[str, float]], queue_records) -> tuple[list, list[int]]:
+    """One transaction: the commands ``queue_records`` queues, then each well's history entries
+    (NX: a re-posted card keeps its place) and its length. Returns the records' replies and the
+    lengths."""
     with redis.pipeline(transaction=True) as pipe:
-        for r, value in zip(records, encode_records(records)):
-            # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
-            pipe.execute_command("SET", card_key(r["well_id"], r["card_id"]), value, "NX")
-            # the first of a card_id posted twice keeps its place, as SET NX keeps its record
-            by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
-        for well_id, scores in by_well.items():  # NX: a re-posted card keeps its place
+        queue_records(pipe)
+        for well_id, scores in by_well.items():
             pipe.zadd(index_key(well_id), scores, nx=True)
             pipe.zcard(index_key(well_id))
         outcome = pipe.execute()
-    created = [bool(new) for new in outcome[:len(records)]]
-    for well_id, count in zip(by_well, outcome[len(records) + 1::2]):
+    records = len(outcome) - 2 * len(by_well)
+    return outcome[:records], outcome[records + 1::2]
+
+
+def _trim_histories(redis: Redis, by_well: dict, counts: list[int], limit: int) -> None:
+    for well_id, count in zip(by_well, counts):
         if count > limit + max(1, limit // 50):  # trim in steps, not on every card
             _trim(redis, well_id, count, limit)
-    return created
 
 
 def _trim(redis: Redis, well_id: str, count: int, limit: int) -> None:
