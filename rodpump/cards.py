@@ -275,7 +275,8 @@ def prepare_cards(cards: MeasuredCards, points: int = 200) -> tuple[np.ndarray, 
             step = np.median(np.diff(t))
             phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / (t[-1] - t[0] + step)
     start = phase[starts + cards.segment_argmin(cards.position, cards.position_bounds[0])]
-    target = (start[:, None] + np.arange(points) / points) % 1.0
+    target = start[:, None] + np.arange(points) / points
+    target -= target >= 1.0  # modulo 1, exactly (x - 1 is exact for 1 <= x < 2), without fmod's cost
     # periodic interpolation: each card's first sample repeated at phase 1, after its last one
     # (what np.insert(v, starts + n, first) gives, with the slots worked out once for all three)
     closing = starts + n + np.arange(rows)

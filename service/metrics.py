@@ -57,6 +57,7 @@ class Metrics:
         self.conditions = Counter("rodpump_card_conditions", "new diagnoses by condition and model kind",
                                   ["condition", "model"], registry=self.registry)
         self.registry.register(_QueueCollector(app))
+        self._condition_counts: dict[tuple[str, str], Counter] = {}  # the labelled children, looked up once
 
     def observe_intake(self, results: list, diagnosed: list[dict]) -> None:
         """One batch: its answers (dicts or exceptions, one per card) and the records of its new
@@ -69,9 +70,12 @@ class Metrics:
         for outcome, count in outcomes.items():
             if count:
                 self.cards.labels(outcome).inc(count)
-        for (condition, model), count in collections.Counter(
+        for labels, count in collections.Counter(
                 (r["condition"], "fleet" if r["model"] == "fleet" else "well") for r in diagnosed).items():
-            self.conditions.labels(condition, model).inc(count)
+            child = self._condition_counts.get(labels)
+            if child is None:
+                child = self._condition_counts[labels] = self.conditions.labels(*labels)
+            child.inc(count)
 
 
 class MetricsMiddleware:
