@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -73,44 +74,60 @@ def downhole_card(position: np.ndarray, load: np.ndarray, well: Well, period: fl
 def _downhole(position: np.ndarray, load: np.ndarray, wells: list[Well], well_of_card: np.ndarray,
               periods: np.ndarray, harmonics: int, viscosity: float | None) -> DownholeCard:
     """:func:`downhole_card` of cards (B, n) each under its own well, ``wells[well_of_card[b]]``,
-    with stroke ``periods`` [s] per well: all tapers of all wells carried in one pass."""
+    with stroke ``periods`` [s] per well: each card's series carried down its whole string by the
+    string's transfer matrix per harmonic (:func:`_string_transfer`)."""
     n = position.shape[1]
     keep = min(harmonics, n // 2)
     # the downward displacement of the polished rod and its load in one transform, only the
     # harmonics carried down kept (irfft below takes the dropped ones as zero)
     U, F = np.fft.rfft(np.stack([-position, load]), axis=-1)[..., :keep + 1] / n
-    strings = _rod_strings(wells, keep, periods, viscosity)
-    ch, sh, EA_lam, length, EA, buoyant = (term[well_of_card] for term in strings)
-    for t in range(length.shape[1]):  # taper by taper down the strings
-        U_next = U[:, 1:] * ch[:, t] + F[:, 1:] * sh[:, t] / EA_lam[:, t]
-        F_next = EA_lam[:, t] * U[:, 1:] * sh[:, t] + F[:, 1:] * ch[:, t]
-        U[:, 1:], F[:, 1:] = U_next, F_next
-        U[:, 0] += (F[:, 0] - buoyant[:, t] / 2) * length[:, t] / EA[:, t]  # static stretch of the taper
-        F[:, 0] -= buoyant[:, t]
-    u_pump, pump_load = np.fft.irfft(np.stack([U, F]) * n, n=n, axis=-1)
+    strings = [_string_transfer(w, keep, float(p), viscosity) for w, p in zip(wells, periods)]
+    matrix = np.array([m for m, _ in strings])[well_of_card]  # (B, 4, keep): m00, m01, m10, m11
+    compliance, stretch, weight = np.array([statics for _, statics in strings])[well_of_card].T
+    pump = np.empty((2,) + U.shape, dtype=complex)
+    pump[0, :, 1:] = matrix[:, 0] * U[:, 1:] + matrix[:, 1] * F[:, 1:]
+    pump[1, :, 1:] = matrix[:, 2] * U[:, 1:] + matrix[:, 3] * F[:, 1:]
+    # the mean terms: the string's static stretch under the mean load, which loses each taper's
+    # buoyant weight on the way down
+    pump[0, :, 0] = U[:, 0] + F[:, 0] * compliance - stretch
+    pump[1, :, 0] = F[:, 0] - weight
+    u_pump, pump_load = np.fft.irfft(pump * n, n=n, axis=-1)
     plunger = -(u_pump - u_pump.max(axis=1, keepdims=True))  # height above the lowest point
     stroke = plunger.max(axis=1) - plunger.min(axis=1)  # np.ptp without its wrappers
     return DownholeCard(plunger, pump_load, stroke)
 
 
-def _rod_strings(wells: list[Well], harmonics: int, periods: np.ndarray, viscosity: float | None):
-    """The tapers of each well's rod string (rows) for :func:`_downhole`, padded to the longest
-    string with tapers of zero length (cosh 0 = 1, sinh 0 = 0: they carry U and F through
-    unchanged): cosh(lambda L), sinh(lambda L), EA lambda [N/m] for harmonics 1 .. ``harmonics``
-    of a stroke of ``periods`` [s] (W, T, K); length L [m], EA [N], buoyant weight [N] (W, T)."""
-    shape = (len(wells), max(len(w.rods) for w in wells))
-    length, damping, buoyant = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-    EA, wave_speed = np.ones(shape), np.ones(shape)
-    for i, well in enumerate(wells):
-        damping[i, :len(well.rods)] = damping_per_taper(well, viscosity)
-        for j, taper in enumerate(well.rods):
-            length[i, j], wave_speed[i, j] = taper.length, taper.wave_speed
-            EA[i, j] = taper.youngs_modulus * taper.area
-            buoyant[i, j] = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
-    omega = (2 * np.pi * np.arange(harmonics + 1) / periods[:, None])[:, None, 1:]  # (W, 1, K)
-    lam = np.sqrt((-(omega**2) + 1j * omega * damping[..., None]) / wave_speed[..., None] ** 2)
-    lam_length = lam * length[..., None]
-    return np.cosh(lam_length), np.sinh(lam_length), EA[..., None] * lam, length, EA, buoyant
+@lru_cache(maxsize=4096)
+def _string_transfer(well: Well, harmonics: int, period: float, viscosity: float | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The well's whole rod string as one transfer per harmonic: (4, K) complex m00, m01, m10, m11
+    with [U, F](pump) = [[m00, m01], [m10, m11]] [U, F](surface) for harmonics 1 .. K of a stroke
+    of ``period`` [s], the product of the tapers' matrices (top taper first, :func:`downhole_card`);
+    and, for the mean terms, (compliance C = sum L / EA [m/N], D = sum (W_above + W / 2) L / EA [m],
+    the string's buoyant weight [N]), with W a taper's buoyant weight and W_above that of the
+    tapers above it: the pump sits C F - D lower than the polished rod under a mean load F, which
+    falls by each taper's weight on the way down. Cached per well: a well's string seldom
+    changes, and the intake carries every card down it."""
+    omega = 2 * np.pi * np.arange(1, harmonics + 1) / period
+    m00, m01 = np.ones(harmonics, dtype=complex), np.zeros(harmonics, dtype=complex)
+    m10, m11 = np.zeros(harmonics, dtype=complex), np.ones(harmonics, dtype=complex)
+    compliance = stretch = weight = 0.0
+    for taper, damping in zip(well.rods, damping_per_taper(well, viscosity)):
+        lam = np.sqrt((-(omega**2) + 1j * omega * damping) / taper.wave_speed**2)
+        EA = taper.youngs_modulus * taper.area
+        ch, sh = np.cosh(lam * taper.length), np.sinh(lam * taper.length)
+        m00, m01, m10, m11 = (ch * m00 + sh / (EA * lam) * m10, ch * m01 + sh / (EA * lam) * m11,
+                              EA * lam * sh * m00 + ch * m10, EA * lam * sh * m01 + ch * m11)
+        buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
+        # the taper stretches under the load at its top less half its own buoyant weight
+        compliance += taper.length / EA
+        stretch += (weight + buoyant / 2) * taper.length / EA
+        weight += buoyant
+    matrix = np.array([m00, m01, m10, m11])
+    statics = np.array([compliance, stretch, weight])
+    for array in (matrix, statics):
+        array.setflags(write=False)
+    return matrix, statics
 
 
 def _percentiles(values: np.ndarray, shares) -> list[np.ndarray]:
