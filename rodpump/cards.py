@@ -322,8 +322,14 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     relative = (load - (f_min - 0.5 * d_f)) / (2 * d_f)
     low = relative.min(axis=-1, keepdims=True)
     high = relative.max(axis=-1, keepdims=True)
-    relative = np.where(low < 0, relative - low, relative)
-    return np.where(high > 1, relative - high + 1, relative)
+    # the shifts on the rows that need them only (most cards need none): np.where over the whole
+    # batch computed both branches for every sample
+    below, above = (low < 0)[..., 0], (high > 1)[..., 0]
+    if below.any():
+        relative[below] = relative[below] - low[below]
+    if above.any():
+        relative[above] = relative[above] - high[above] + 1
+    return relative
 
 
 def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None) -> list[list[str]]:

@@ -264,8 +264,11 @@ def _position_terms(y_relative: np.ndarray) -> np.ndarray:
     # mean and (population) standard deviation as np.mean and np.std compute them, sharing the mean
     mean = y_relative.sum(axis=1) / n
     deviation = y_relative - mean[:, None]
-    spread = np.sqrt(np.sum(deviation * deviation, axis=1) / n)
-    return np.stack([mean, spread, y_relative.max(axis=1) - y_relative.min(axis=1)], axis=1)
+    terms = np.empty((y_relative.shape[0], 3))  # filled column by column: np.stack's checks cost more
+    terms[:, 0] = mean
+    terms[:, 1] = np.sqrt(np.sum(deviation * deviation, axis=1) / n)
+    terms[:, 2] = y_relative.max(axis=1) - y_relative.min(axis=1)
+    return terms
 
 
 _SHAPE = {"fd": fourier_descriptors, "cm": curve_moments, "fcc": freeman_chain_code}

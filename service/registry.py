@@ -53,22 +53,27 @@ class ModelRegistry:
         self.fleet_store = ModelStore(fleet_root) if fleet_root else self.store
         self._cache: dict[tuple[str, str], LoadedModel] = {}
         self._pointers: dict[tuple[Path, str], tuple[tuple[int, ...], str | None]] = {}
+        self._pointer_paths: dict[tuple[Path, str], str] = {}
         self._lock = threading.Lock()
 
     def _active_version(self, store: ModelStore, name: str) -> str | None:
         """``store.active_version(name)``, read again only when the pointer file was replaced
         (activation renames a new file into place: new times, often another inode); a stat costs a
         tenth of reading the file, on every batch of cards."""
+        key = (store.root, name)
+        path = self._pointer_paths.get(key)
+        if path is None:  # pathlib's joins cost ten times the stat itself
+            path = self._pointer_paths[key] = os.fspath(store.well_dir(name) / ACTIVE)
         try:
-            status = os.stat(store.well_dir(name) / ACTIVE)
+            status = os.stat(path)
         except FileNotFoundError:
             return None
         stamp = (status.st_ino, status.st_mtime_ns, status.st_ctime_ns, status.st_size)
-        cached = self._pointers.get((store.root, name))
+        cached = self._pointers.get(key)
         if cached is not None and cached[0] == stamp:
             return cached[1]
         version = store.active_version(name)  # replaced since the stat: the next stat differs
-        self._pointers[store.root, name] = (stamp, version)
+        self._pointers[key] = (stamp, version)
         return version
 
     def _store_for(self, name: str) -> ModelStore:
