@@ -1,8 +1,9 @@
 """Each well's card and diagnosis history in Redis.
 
-A card is one key ``rodpump:card:<well>:<card_id>``, written with NX so a re-posted card_id keeps
-its first diagnosis; ``rodpump:cards:<well>`` is a sorted set of card ids by measurement time.
-The history keeps the newest ``limit`` cards per well.
+A card is one key ``rodpump:card:<well>:<card_id>``, written only where it is not yet (MSETNX, SET
+NX) so a re-posted card_id keeps its first diagnosis; ``rodpump:cards:<well>`` is a sorted set of card ids by measurement time.
+The history keeps the newest ``limit`` cards per well, trimmed a tenth of ``limit`` at a time (so
+between trims it holds up to 10 % more): each trim is two round trips, rarer trims cost less.
 
 A record's value is its JSON (orjson), a newline, then its card's samples as little-endian int32
 counts of 10 um of position and 0.01 N of load (the resolution a record keeps): about half the
@@ -146,7 +147,7 @@ def _write(redis: Redis, by_well: dict[str, dict[str, float]], queue_records) ->
 
 def _trim_histories(redis: Redis, by_well: dict, counts: list[int], limit: int) -> None:
     for well_id, count in zip(by_well, counts):
-        if count > limit + max(1, limit // 50):  # trim in steps, not on every card
+        if count > limit + max(1, limit // 10):  # trim in steps of a tenth, not on every card
             _trim(redis, well_id, count, limit)
 
 
