@@ -1,7 +1,8 @@
 """Each well's card and diagnosis history in Redis.
 
-A card is one key ``rodpump:card:<well>:<card_id>``, written only where it is not yet (MSETNX, SET
-NX) so a re-posted card_id keeps its first diagnosis; ``rodpump:cards:<well>`` is a sorted set of card ids by measurement time.
+A card is one key ``rodpump:card:<well>:<card_id>``, written only where it is not yet (MSETNX,
+SET NX) so a re-posted card_id keeps its first diagnosis; ``rodpump:cards:<well>`` is a sorted set
+of card ids by measurement time.
 The history keeps the newest ``limit`` cards per well, trimmed a tenth of ``limit`` at a time (so
 between trims it holds up to 10 % more): each trim is two round trips, rarer trims cost less.
 
