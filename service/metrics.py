@@ -5,10 +5,11 @@ them at scrape time)."""
 from __future__ import annotations
 
 import collections
+import threading
 import time
 
 from prometheus_client import CollectorRegistry, Counter, Histogram
-from prometheus_client.core import GaugeMetricFamily
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from rq import Queue
 from rq.registry import FailedJobRegistry, FinishedJobRegistry, StartedJobRegistry
 
@@ -35,6 +36,29 @@ class _QueueCollector:
         yield gauge
 
 
+class _Tally:
+    """A labelled counter kept as plain counts and published at scrape time (a custom collector):
+    the intake counts every batch's cards by outcome and condition, and a prometheus_client child's
+    increment costs about 2 us, 16 times a batch of the 16 conditions."""
+
+    def __init__(self, name: str, documentation: str, labels: list[str]):
+        self.name, self.documentation, self.labels = name, documentation, labels
+        self._counts: collections.Counter = collections.Counter()
+        self._lock = threading.Lock()  # the batcher and POST /v1/cards:batch's threads both count
+
+    def add(self, counts: dict[tuple[str, ...], int]) -> None:
+        with self._lock:
+            self._counts.update(counts)
+
+    def collect(self):
+        family = CounterMetricFamily(self.name, self.documentation, labels=self.labels)
+        with self._lock:
+            counts = list(self._counts.items())
+        for labels, count in counts:
+            family.add_metric(list(labels), count)
+        yield family
+
+
 class Metrics:
     def __init__(self, app):
         self.registry = CollectorRegistry()
@@ -51,13 +75,12 @@ class Metrics:
             "rodpump_intake_batch_cards", "cards diagnosed together (a micro-batch or a POST /v1/cards:batch)",
             buckets=(1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 4096), registry=self.registry,
         )
-        self.cards = Counter("rodpump_cards", "cards posted, by outcome: diagnosed (new), stored (a re-posted "
-                             "card_id, answered from the history), rejected (4xx), failed (5xx)", ["outcome"],
-                             registry=self.registry)
-        self.conditions = Counter("rodpump_card_conditions", "new diagnoses by condition and model kind",
-                                  ["condition", "model"], registry=self.registry)
-        self.registry.register(_QueueCollector(app))
-        self._condition_counts: dict[tuple[str, str], Counter] = {}  # the labelled children, looked up once
+        self.cards = _Tally("rodpump_cards", "cards posted, by outcome: diagnosed (new), stored (a re-posted "
+                            "card_id, answered from the history), rejected (4xx), failed (5xx)", ["outcome"])
+        self.conditions = _Tally("rodpump_card_conditions", "new diagnoses by condition and model kind",
+                                 ["condition", "model"])
+        for collector in (self.cards, self.conditions, _QueueCollector(app)):
+            self.registry.register(collector)
 
     def observe_intake(self, results: list, diagnosed: list[dict]) -> None:
         """One batch: its answers (dicts or exceptions, one per card) and the records of its new
@@ -67,15 +90,9 @@ class Metrics:
         rejected = sum(400 <= getattr(r, "status", 500) < 500 for r in results if not isinstance(r, dict))
         outcomes = {"diagnosed": len(diagnosed), "stored": answered - len(diagnosed), "rejected": rejected,
                     "failed": len(results) - answered - rejected}
-        for outcome, count in outcomes.items():
-            if count:
-                self.cards.labels(outcome).inc(count)
-        for labels, count in collections.Counter(
-                (r["condition"], "fleet" if r["model"] == "fleet" else "well") for r in diagnosed).items():
-            child = self._condition_counts.get(labels)
-            if child is None:
-                child = self._condition_counts[labels] = self.conditions.labels(*labels)
-            child.inc(count)
+        self.cards.add({(outcome,): count for outcome, count in outcomes.items() if count})
+        self.conditions.add(collections.Counter(
+            (r["condition"], "fleet" if r["model"] == "fleet" else "well") for r in diagnosed))
 
 
 class MetricsMiddleware:
