@@ -358,8 +358,11 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
         "stroke_mismatch": np.abs(span_x / stroke - 1) > 0.15,
         "load_offset_suspected": low_f < 0,
     }
-    raised = [flag.tolist() for flag in flags.values()]  # Python bools: no numpy scalar per card and flag
-    return [[name for name, card_flags in zip(flags, raised) if card_flags[i]] for i in range(len(n))]
+    qualities: list[list[str]] = [[] for _ in range(len(n))]
+    for name, raised in flags.items():  # flags are rare: visit the cards that have one
+        for i in np.flatnonzero(raised).tolist():
+            qualities[i].append(name)
+    return qualities
 
 
 def card_quality(position, load, stroke_length=None) -> list[str]:
