@@ -1,5 +1,7 @@
 """Card intake throughput and latency: the API under uvicorn (one process, pinned to one core),
-a load generator in this process on the other core, 200-point cards posted at concurrency 16 for
+a load generator in this process on the other core, with the stack's Redis (and the forked
+children of its append-only-file rewrites) and its worker, so that the API's core is the API's
+alone; 200-point cards posted at concurrency 16 for
 ``--seconds`` (>= 10) to a well with its own trained model; in the same run, GET /healthz at the
 same concurrency as the baseline; then POST /v1/cards:batch of 1,000 cards, three times.
 The card load and the baseline alternate ``--repeats`` times; the figures are medians over the
