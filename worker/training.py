@@ -206,10 +206,10 @@ class OneVsRestSVM:
 
 
 def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
-    """The one-vs-rest SVM as an explicit ONNX graph in double precision: standardise, squared
-    distances to the support vectors, the RBF kernel, every SVM's decision value in one MatMul,
-    the Platt sigmoids' logarithms (:meth:`OneVsRestSVM.log_scores`), normalised by a Softmax;
-    ArgMax for the label."""
+    """The one-vs-rest SVM as an explicit ONNX graph in double precision (but for the kernel's
+    exponential): standardise, squared distances to the support vectors, the RBF kernel, every
+    SVM's decision value in one MatMul, the Platt sigmoids' logarithms
+    (:meth:`OneVsRestSVM.log_scores`), normalised by a Softmax; ArgMax for the label."""
     f64 = np.float64
     vectors = model.support_vectors_
     inits = [
@@ -238,7 +238,12 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
         helper.make_node("Add", ["cross", "norms"], ["partial"]),
         helper.make_node("Add", ["partial", "vector_norms"], ["squared"]),
         helper.make_node("Mul", ["squared", "minus_gamma"], ["exponent"]),
-        helper.make_node("Exp", ["exponent"], ["kernel"]),
+        # the kernel's exponential in single precision: onnxruntime's double Exp is scalar and took
+        # four fifths of the graph's time; its float Exp is vectorised, and a kernel value's
+        # relative error of 1e-7 moves the probabilities by about as much (verified on export)
+        helper.make_node("Cast", ["exponent"], ["exponent_32"], to=TensorProto.FLOAT),
+        helper.make_node("Exp", ["exponent_32"], ["kernel_32"]),
+        helper.make_node("Cast", ["kernel_32"], ["kernel"], to=TensorProto.DOUBLE),
         helper.make_node("MatMul", ["kernel", "coef"], ["weighted"]),
         helper.make_node("Add", ["weighted", "intercept"], ["decision"]),
         helper.make_node("Mul", ["decision", "platt_a"], ["scaled"]),
