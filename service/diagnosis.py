@@ -127,9 +127,10 @@ def analyses(cards: CheckedCards, wells: dict) -> list[dict | None]:
     out: list = [None] * len(cards)
     rows = [k for k, w in enumerate(cards.well_ids) if w is not None]
     if rows:
-        columns = {k: np.round(v, 4).tolist() for k, v in card_analyses(
-            cards.position[rows], cards.load[rows], [wells[cards.well_ids[k]] for k in rows]).items()}
-        for k, row in zip(rows, zip(*columns.values())):
+        columns = card_analyses(cards.position[rows], cards.load[rows], [wells[cards.well_ids[k]] for k in rows])
+        # rounded as one array, one row per card
+        values = np.round(np.stack(list(columns.values()), axis=1), 4).tolist()
+        for k, row in zip(rows, values):
             out[k] = dict(zip(columns, row))
     return out
 
