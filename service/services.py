@@ -200,13 +200,14 @@ def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]],
     missing = [w for w in well_ids if w not in wells]
     if not missing and not cards:
         return wells, {}
+    stamp = well_cache.stamp(missing) if well_cache is not None else None
     with redis.pipeline(transaction=False) as pipe:
         store.queue_wells(pipe, missing)
         card_store.queue_existing(pipe, cards)
         replies = pipe.execute()
     read = store.wells_from(missing, replies[:len(missing)])
     if well_cache is not None:
-        well_cache.remember(read)
+        well_cache.remember(read, stamp)
     stored = replies[len(missing):]
     return wells | read, card_store.existing_from(cards, stored[0] if stored else [])
 
