@@ -205,11 +205,12 @@ class OneVsRestSVM:
         return np.argmax(self.log_scores(X), axis=1)
 
 
-def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
+def svm_to_onnx(model: OneVsRestSVM, n_features: int, single_precision_kernel: bool = True) -> bytes:
     """The one-vs-rest SVM as an explicit ONNX graph in double precision (but for the kernel's
-    exponential): standardise, squared distances to the support vectors, the RBF kernel, every
-    SVM's decision value in one MatMul, the Platt sigmoids' logarithms
-    (:meth:`OneVsRestSVM.log_scores`), normalised by a Softmax; ArgMax for the label."""
+    exponential, unless ``single_precision_kernel`` is false): standardise, squared distances to
+    the support vectors, the RBF kernel, every SVM's decision value in one MatMul, the Platt
+    sigmoids' logarithms (:meth:`OneVsRestSVM.log_scores`), normalised by a Softmax; ArgMax for
+    the label."""
     f64 = np.float64
     vectors = model.support_vectors_
     inits = [
@@ -239,11 +240,13 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int) -> bytes:
         helper.make_node("Add", ["partial", "vector_norms"], ["squared"]),
         helper.make_node("Mul", ["squared", "minus_gamma"], ["exponent"]),
         # the kernel's exponential in single precision: onnxruntime's double Exp is scalar and took
-        # four fifths of the graph's time; its float Exp is vectorised, and a kernel value's
-        # relative error of 1e-7 moves the probabilities by about as much (verified on export)
-        helper.make_node("Cast", ["exponent"], ["exponent_32"], to=TensorProto.FLOAT),
-        helper.make_node("Exp", ["exponent_32"], ["kernel_32"]),
-        helper.make_node("Cast", ["kernel_32"], ["kernel"], to=TensorProto.DOUBLE),
+        # four fifths of the graph's time, its float Exp is vectorised; rounding the exponent x to
+        # float errs by about |x| 6e-8 relative in the kernel value (1e-6 at x = -20), which moves
+        # the probabilities by about 1e-6 (checked on export: :func:`verified_export`)
+        *([helper.make_node("Cast", ["exponent"], ["exponent_32"], to=TensorProto.FLOAT),
+           helper.make_node("Exp", ["exponent_32"], ["kernel_32"]),
+           helper.make_node("Cast", ["kernel_32"], ["kernel"], to=TensorProto.DOUBLE)]
+          if single_precision_kernel else [helper.make_node("Exp", ["exponent"], ["kernel"])]),
         helper.make_node("MatMul", ["kernel", "coef"], ["weighted"]),
         helper.make_node("Add", ["weighted", "intercept"], ["decision"]),
         helper.make_node("Mul", ["decision", "platt_a"], ["scaled"]),
@@ -319,6 +322,20 @@ def onnx_session(onnx_bytes: bytes):
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
     return ort.InferenceSession(onnx_bytes, options, providers=["CPUExecutionProvider"])
+
+
+def verified_export(kind: str, model, onnx_bytes: bytes, X: np.ndarray) -> tuple[bytes, dict]:
+    """The model's ONNX graph ``onnx_bytes`` (:func:`to_onnx`) and its :func:`verify_export`
+    check on the validation features ``X``. An SVM's single-precision kernel can move the label
+    of a card whose two likeliest conditions are within about 1e-6; then the SVM is exported
+    again in double precision throughout (slower to serve, exact), and checked again."""
+    try:
+        return onnx_bytes, verify_export(model, onnx_bytes, X)
+    except ExportMismatch:
+        if kind != "svm":
+            raise
+    onnx_bytes = svm_to_onnx(model, X.shape[1], single_precision_kernel=False)
+    return onnx_bytes, verify_export(model, onnx_bytes, X) | {"kernel": "double precision"}
 
 
 def verify_export(model, onnx_bytes: bytes, X: np.ndarray) -> dict:
@@ -509,7 +526,7 @@ def train_and_store(
     X_valid = features[best["feature_set"]][1]
     onnx_bytes = to_onnx(best["classifier"], best["model"], X_valid.shape[1])
     report("validating", 0.9)
-    check = verify_export(best["model"], onnx_bytes, X_valid)
+    onnx_bytes, check = verified_export(best["classifier"], best["model"], onnx_bytes, X_valid)
     report("activating", 0.95)
     summary = lambda c: {k: c[k] for k in ("classifier", "feature_set", "training", "training_accuracy")} | {  # noqa: E731
         "validation_accuracy": c["metrics"]["accuracy"], "validation_macro_accuracy": c["metrics"]["macro_accuracy"],

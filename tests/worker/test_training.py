@@ -132,3 +132,25 @@ def test_the_genetic_search_holds_out_a_quarter_of_each_condition(data):
     for seed in (100, 1):  # 100: a random quarter of all would leave a condition one card to fit on
         params, history = training.optimised_params("svm", X[keep], y[keep], np.random.default_rng(seed))
         assert params["C"] > 0 and history
+
+
+def test_an_svm_export_that_moves_a_label_is_made_again_in_double_precision(data, monkeypatch):
+    """The single-precision kernel may move a near-tied card's label; the SVM is then exported in
+    double precision throughout, which reproduces the model to rounding."""
+    _, _, X, y, Xv, _ = data
+    model = training.fit("svm", X, y)
+    single = training.to_onnx("svm", model, X.shape[1])
+    check = training.verify_export
+
+    def moved_once(m, onnx_bytes, features):  # as if the single-precision kernel moved a label
+        if onnx_bytes == single:
+            raise training.ExportMismatch("1 label")
+        return check(m, onnx_bytes, features)
+
+    monkeypatch.setattr(training, "verify_export", moved_once)
+    onnx_bytes, result = training.verified_export("svm", model, single, Xv)
+    assert onnx_bytes != single and result["kernel"] == "double precision"
+    assert result["label_mismatches"] == 0 and result["max_probability_difference"] < 1e-6
+    elm, other = training.fit("elm", X, y), training.fit("elm", X, y, {"random_state": 5})
+    with pytest.raises(training.ExportMismatch):  # other classifiers get no second try
+        training.verified_export("elm", elm, training.to_onnx("elm", other, X.shape[1]), Xv)
