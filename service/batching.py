@@ -1,8 +1,8 @@
 """Micro-batching of single-card diagnoses.
 
 Cards posted one per request by many SCADA clients at once are diagnosed together, whatever
-their wells: one feature matrix per feature set, one ONNX call per model, two Redis round
-trips for the lot (the wells with the re-posted card ids, then the records).
+their wells: one feature matrix per feature set, one ONNX call per model, one or two Redis
+round trips for the lot (the wells not cached and the re-posted card ids, then the records).
 Per card, numpy's per-call overhead on tiny arrays is what dominates; batching spreads it.
 
 The batch is whatever is ready when the batcher runs ("natural" batching, as in a database's

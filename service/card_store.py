@@ -104,14 +104,17 @@ def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str,
 
 def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
-    whether it was new. One round trip for the lot, then trimming of each well's history.
+    whether it was new. One round trip for the lot (two where a card id was already stored),
+    then trimming of each well's history.
 
     Each write is one MULTI/EXEC: the records and their history entries are kept together or not
     at all (a full Redis refuses the lot, rather than leaving records no history lists). The
     records go in one MSETNX, which writes all or, where one card id is already stored (a
     concurrent post of the same card won), none; then a second transaction writes them card by
-    card with SET NX (the history entries the first wrote point at no record only until then).
-    Sixteen SETs cost the client far more than one MSETNX, and Redis little either way."""
+    card with SET NX. Sixteen SETs cost the client far more than one MSETNX, and Redis little
+    either way. On that second path alone, the first transaction's history entries point at no
+    record until the second is done; if the second fails (Redis full or gone in between), they
+    stay so until trimmed: a history page leaves them out, its total counts them."""
     if not records:
         return []
     values = [(card_key(r["well_id"], r["card_id"]), value) for r, value in zip(records, encode_records(records))]

@@ -13,6 +13,16 @@ def _record(well_id, card_id, epoch):
     return {"well_id": well_id, "card_id": card_id, "measured_at_epoch": epoch, "condition": "normal"}
 
 
+def test_a_history_is_trimmed_a_tenth_of_its_limit_at_a_time(redis_server):
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    assert card_store.save(redis, [_record(well, f"c{i}", float(i)) for i in range(110)], limit=100) == [True] * 110
+    assert card_store.page(redis, well, 0, 1)[1] == 110  # up to a tenth over the limit: kept
+    card_store.save(redis, [_record(well, "c110", 110.0)], limit=100)
+    records, total = card_store.page(redis, well, 0, 200)
+    assert total == 100 and records[-1]["card_id"] == "c11" and card_store.get(redis, well, "c10") is None
+
+
 def test_save_is_idempotent_ordered_and_trimmed(redis_server):
     redis = redis_server.client()
     well_a, well_b = f"store-{uuid.uuid4().hex[:8]}", f"store-{uuid.uuid4().hex[:8]}"
@@ -22,7 +32,7 @@ def test_save_is_idempotent_ordered_and_trimmed(redis_server):
     again = _record(well_a, "c29", 99.0) | {"condition": "gas_lock"}
     assert card_store.save(redis, [again, _record(well_a, "c30", 30.0)], limit=10) == [False, True]
     records, total = card_store.page(redis, well_a, 0, 100)
-    # trimmed in steps of limit // 50 (at least 1) above the limit, not on every card
+    # trimmed in steps of limit // 10 (at least 1) above the limit, not on every card
     assert total == 11 and [r["card_id"] for r in records] == [f"c{i}" for i in range(30, 19, -1)]
     assert card_store.get(redis, well_a, "c29")["condition"] == "normal"
     assert card_store.get(redis, well_a, "c5") is None  # trimmed away with its index entry
