@@ -116,8 +116,9 @@ def _string_transfer(well: Well, harmonics: int, period: float, viscosity: float
         lam = np.sqrt((-(omega**2) + 1j * omega * damping) / taper.wave_speed**2)
         EA = taper.youngs_modulus * taper.area
         ch, sh = np.cosh(lam * taper.length), np.sinh(lam * taper.length)
-        m00, m01, m10, m11 = (ch * m00 + sh / (EA * lam) * m10, ch * m01 + sh / (EA * lam) * m11,
-                              EA * lam * sh * m00 + ch * m10, EA * lam * sh * m01 + ch * m11)
+        upper, lower = sh / (EA * lam), EA * lam * sh  # the taper matrix [[ch, upper], [lower, ch]]
+        m00, m01, m10, m11 = (ch * m00 + upper * m10, ch * m01 + upper * m11,
+                              lower * m00 + ch * m10, lower * m01 + ch * m11)
         buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
         # the taper stretches under the load at its top less half its own buoyant weight
         compliance += taper.length / EA

@@ -228,6 +228,14 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int, single_precision_kernel: b
         numpy_helper.from_array(np.array(0.0, dtype=f64), "zero"),
         numpy_helper.from_array(np.array(1.0, dtype=f64), "one"),
     ]
+    # the kernel's exponential in single precision: onnxruntime's double Exp is scalar and took
+    # four fifths of the graph's time, its float Exp is vectorised; rounding the exponent x to
+    # float errs by about |x| 6e-8 relative in the kernel value (1e-6 at x = -20), which moves
+    # the probabilities by about 1e-6 (checked on export: :func:`verified_export`)
+    kernel = [helper.make_node("Cast", ["exponent"], ["exponent_32"], to=TensorProto.FLOAT),
+              helper.make_node("Exp", ["exponent_32"], ["kernel_32"]),
+              helper.make_node("Cast", ["kernel_32"], ["kernel"], to=TensorProto.DOUBLE)] \
+        if single_precision_kernel else [helper.make_node("Exp", ["exponent"], ["kernel"])]
     nodes = [
         helper.make_node("Cast", ["features"], ["features_64"], to=TensorProto.DOUBLE),
         helper.make_node("Sub", ["features_64", "mean"], ["centred"]),
@@ -239,14 +247,7 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int, single_precision_kernel: b
         helper.make_node("Add", ["cross", "norms"], ["partial"]),
         helper.make_node("Add", ["partial", "vector_norms"], ["squared"]),
         helper.make_node("Mul", ["squared", "minus_gamma"], ["exponent"]),
-        # the kernel's exponential in single precision: onnxruntime's double Exp is scalar and took
-        # four fifths of the graph's time, its float Exp is vectorised; rounding the exponent x to
-        # float errs by about |x| 6e-8 relative in the kernel value (1e-6 at x = -20), which moves
-        # the probabilities by about 1e-6 (checked on export: :func:`verified_export`)
-        *([helper.make_node("Cast", ["exponent"], ["exponent_32"], to=TensorProto.FLOAT),
-           helper.make_node("Exp", ["exponent_32"], ["kernel_32"]),
-           helper.make_node("Cast", ["kernel_32"], ["kernel"], to=TensorProto.DOUBLE)]
-          if single_precision_kernel else [helper.make_node("Exp", ["exponent"], ["kernel"])]),
+        *kernel,
         helper.make_node("MatMul", ["kernel", "coef"], ["weighted"]),
         helper.make_node("Add", ["weighted", "intercept"], ["decision"]),
         helper.make_node("Mul", ["decision", "platt_a"], ["scaled"]),
