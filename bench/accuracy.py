@@ -27,8 +27,9 @@ from modelstore import FLEET, ModelStore  # noqa: E402
 from rodpump.conditions import CONDITION_IDS  # noqa: E402
 from rodpump.dataset import simulated_card_set  # noqa: E402
 from rodpump.features import card_features  # noqa: E402
+from rodpump.onnx_export import onnx_session  # noqa: E402
 from rodpump.wells import well_from_dict  # noqa: E402
-from worker.training import onnx_session, train_and_store  # noqa: E402
+from worker.training import train_and_store  # noqa: E402
 
 WELLS = ["seed_well_01", "seed_well_06", "seed_well_20", "seed_well_21", "seed_well_31", "rp11l_example"]
 
