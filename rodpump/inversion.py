@@ -82,6 +82,17 @@ def card_difference(position: np.ndarray, load: np.ndarray, simulated_load: np.n
     return np.sum(np.abs(simulated_load - load[None, :]) * ds[None, :], axis=1) / span
 
 
+def parabola_minimum(values: np.ndarray, errors: np.ndarray) -> float:
+    """The minimum of the parabola through the best grid point of ``errors`` over increasing
+    ``values`` and its two neighbours (the seed's Fig. 5: an analytic approximation of the
+    objective instead of more simulations), kept between those neighbours; the best point itself
+    where the three do not curve upwards. ``values`` in the unit of the searched parameter."""
+    values, errors = np.asarray(values, dtype=float), np.asarray(errors, dtype=float)
+    k = int(np.clip(np.argmin(errors), 1, len(values) - 2))
+    a, b, _ = np.polyfit(values[k - 1:k + 2], errors[k - 1:k + 2], 2)
+    return float(np.clip(-b / (2 * a), values[k - 1], values[k + 1])) if a > 0 else float(values[k])
+
+
 def _faults(condition: str, parameter: str, values: np.ndarray) -> FaultParameters:
     base = fault_parameters([condition] * len(values), np.zeros(len(values)))
     if parameter == "damping":
@@ -135,9 +146,7 @@ def invert(well: Well, position, load, condition: str, time_s=None,
     fine_errors = card_difference(x, f, refined.load)
 
     # 3. parabola through the best three points of the refined curve
-    k = int(np.clip(np.argmin(fine_errors), 1, len(fine) - 2))
-    a, b, _ = np.polyfit(fine[k - 1:k + 2], fine_errors[k - 1:k + 2], 2)
-    optimum = float(np.clip(-b / (2 * a), fine[k - 1], fine[k + 1])) if a > 0 else float(fine[k])
+    optimum = parabola_minimum(fine, fine_errors)
 
     # 4. the answer: one simulation at the optimum
     report("simulating the best fit", 0.85)

@@ -117,10 +117,21 @@ def harmonic_position(tau: np.ndarray, stroke_length: float) -> np.ndarray:
     return 0.5 * stroke_length * (1 - np.cos(2 * np.pi * np.asarray(tau, dtype=float)))
 
 
-def measured_position(tau: np.ndarray, trace_position: np.ndarray) -> np.ndarray:
+#: Harmonics of a measured unit's position trace kept (a beam unit's motion needs fewer than 10;
+#: beyond 20 a controller's trace carries the encoder's steps, which shake the simulated string).
+MEASURED_TRACE_HARMONICS = 20
+
+
+def measured_position(tau: np.ndarray, trace_position: np.ndarray, harmonics: int | None = None) -> np.ndarray:
     """Periodic interpolation of a measured position trace [m] sampled at equal time steps over
-    one stroke, rotated to start at its lowest point and shifted so the bottom is 0."""
+    one stroke, rotated to start at its lowest point and shifted so the bottom is 0.
+    ``harmonics``: keep only the trace's first harmonics (a band-limited, smooth motion, its
+    series evaluated on a fine grid), or None for the samples as they are."""
     trace = np.asarray(trace_position, dtype=float)
+    if harmonics is not None and harmonics < trace.size // 2:
+        series = np.fft.rfft(trace)[: harmonics + 1]
+        fine = 2048
+        trace = np.fft.irfft(series * (fine / trace.size), n=fine)
     start = int(np.argmin(trace))
     trace = np.roll(trace, -start) - trace.min()
     phase = np.arange(trace.size) / trace.size
@@ -133,6 +144,8 @@ def polished_rod_position(unit: PumpingUnit, stroke_length, tau: np.ndarray) -> 
     ``stroke_length`` and ``tau`` broadcast against each other (e.g. ``tau[:, None]`` against
     one stroke length per card).
 
+    A ``measured`` unit's trace (:func:`measured_position`, band-limited to
+    :data:`MEASURED_TRACE_HARMONICS`) is scaled the same way.
     For a beam unit the linkage fixes the shape of the motion (timing of up- and downstroke); the
     stroke length scales it, as a change of crank hole approximately does.
     """
@@ -145,4 +158,9 @@ def polished_rod_position(unit: PumpingUnit, stroke_length, tau: np.ndarray) -> 
         return belt_position(tau, stroke_length, unit.sprocket_radius)
     if unit.kind == "harmonic":
         return harmonic_position(tau, stroke_length)
+    if unit.kind == "measured":
+        trace = np.asarray(unit.trace, dtype=float)
+        motion = measured_position(tau, trace, MEASURED_TRACE_HARMONICS)
+        return motion * (stroke_length / max(float(np.ptp(measured_position(np.arange(2048) / 2048, trace,
+                                                                           MEASURED_TRACE_HARMONICS))), 1e-12))
     raise ValueError(f"pumping_unit.type: unknown kind {unit.kind!r}")

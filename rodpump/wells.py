@@ -98,11 +98,16 @@ BEAM_UNITS: dict[str, BeamGeometry] = {
 
 @dataclass(frozen=True)
 class PumpingUnit:
-    """Surface unit. ``kind`` is ``beam``, ``belt`` or ``harmonic`` (an idealised crank, for tests).
+    """Surface unit. ``kind`` is ``beam``, ``belt``, ``harmonic`` (an idealised crank, for tests)
+    or ``measured`` (any unit, described by its polished-rod motion).
 
     ``rotation`` is +1 when the crank angle from the K line increases with time, -1 otherwise
     (``clockwise``/``counterclockwise`` seen with the well to the right).
     ``sprocket_radius`` [m] is the belt unit's sprocket pitch radius.
+    ``trace`` [m] is the measured unit's polished-rod position at equal time steps over one
+    stroke, in time order, starting anywhere (physics.md section 2: a measured card carries its
+    own position trace, which can drive the model instead of the kinematics); it covers
+    geometries the kinematics do not describe (Mark II, air-balanced, hydraulic units).
     """
 
     kind: str
@@ -110,6 +115,7 @@ class PumpingUnit:
     designation: str | None = None
     rotation: int = 1
     sprocket_radius: float | None = None
+    trace: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -372,13 +378,15 @@ def _parse_geometry(data: Any, path: str, factor: float) -> BeamGeometry:
 def _parse_unit(data: Any, path: str) -> PumpingUnit:
     f = _Fields(data, path)
     kind = f.raw("type", required=True)
-    if kind not in ("beam", "belt", "harmonic"):
-        raise WellError(f"{path}.type", f"unknown pumping unit {kind!r} (beam, belt, harmonic)")
+    if kind not in ("beam", "belt", "harmonic", "measured"):
+        raise WellError(f"{path}.type", f"unknown pumping unit {kind!r} (beam, belt, harmonic, measured)")
     rotation_name = f.raw("rotation", "clockwise")
     if rotation_name not in ("clockwise", "counterclockwise"):
         raise WellError(f"{path}.rotation", "must be clockwise or counterclockwise")
     rotation = 1 if rotation_name == "clockwise" else -1
-    geometry = designation = radius = None
+    geometry = designation = radius = trace = None
+    if kind == "measured":
+        trace = _parse_trace(f, path)
     if kind == "beam":
         designation = f.raw("designation")
         geometry_keys = [k for k in f.data if k.startswith("geometry")]
@@ -398,7 +406,32 @@ def _parse_unit(data: Any, path: str) -> PumpingUnit:
     elif kind == "belt":
         radius = f.quantity("sprocket_radius", "length", default=0.5, maximum=3.0)
     f.finish()
-    return PumpingUnit(kind, geometry, designation, rotation, radius)
+    return PumpingUnit(kind, geometry, designation, rotation, radius, trace)
+
+
+MINIMUM_TRACE_POINTS = 16
+
+
+def _parse_trace(f: _Fields, path: str) -> tuple[float, ...]:
+    """A measured unit's ``position_<length unit>`` list: the polished-rod position at equal time
+    steps over one stroke, converted to [m]."""
+    keys = [k for k in f.data if k.startswith("position_") and k[len("position_"):] in UNITS["length"]]
+    if not keys:
+        raise WellError(f"{path}.position_m", "is required for a measured unit (position_m, position_in, ...): "
+                        "the polished-rod position at equal time steps over one stroke")
+    if len(keys) > 1:
+        raise WellError(f"{path}.{keys[1]}", f"given twice ({keys[0]} and {keys[1]})")
+    key = keys[0]
+    f.used.add(key)
+    values = f.data[key]
+    if (not isinstance(values, list) or len(values) < MINIMUM_TRACE_POINTS
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in values)):
+        raise WellError(f"{path}.{key}", f"must be a list of at least {MINIMUM_TRACE_POINTS} finite numbers")
+    factor = UNITS["length"][key[len("position_"):]]
+    trace = tuple(float(v) * factor for v in values)
+    if max(trace) - min(trace) <= 0.05:
+        raise WellError(f"{path}.{key}", "spans less than 5 cm: not a stroke")
+    return trace
 
 
 def well_from_dict(data: Mapping[str, Any]) -> Well:
@@ -408,7 +441,9 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     if not isinstance(name, str) or not name:
         raise WellError("name", "must be a non-empty string")
     unit = _parse_unit(f.raw("pumping_unit", required=True), "pumping_unit")
-    stroke = f.quantity("stroke_length", "length", maximum=15.0)
+    # a measured unit's stroke is its trace's span unless given (then the trace is scaled to it)
+    stroke = f.quantity("stroke_length", "length", maximum=15.0,
+                        default=max(unit.trace) - min(unit.trace) if unit.kind == "measured" else None)
     spm = f.quantity("strokes_per_minute", "speed", maximum=30.0)
     rods_data = f.raw("rod_string", required=True)
     if not isinstance(rods_data, list) or not rods_data:
@@ -492,6 +527,8 @@ def well_to_dict(well: Well) -> dict[str, Any]:
             unit = {"type": "beam", "designation": well.unit.designation, "rotation": unit["rotation"]}
     if well.unit.kind == "belt":
         unit["sprocket_radius_m"] = well.unit.sprocket_radius
+    if well.unit.kind == "measured":
+        unit["position_m"] = list(well.unit.trace)
     return {
         "name": well.name,
         "pumping_unit": unit,

@@ -1,0 +1,252 @@
+"""Per-well calibration on the well's own measured cards (issue 12, part 7).
+
+Before a well's training set is simulated, its operating point is fitted to its recent measured
+surface cards, so that the simulated cards look like the ones its controller sends:
+
+- the polished-rod motion: the cards' mean position trace against time drives the simulation
+  (a ``measured`` pumping unit, :func:`rodpump.kinematics.measured_position`; physics.md
+  section 2: a measured card carries its own position trace). It covers any pumping unit,
+  including geometries the kinematics do not describe (Mark II, air-balanced, hydraulic);
+- the stroke rate: from the cards' sample times (``time_s``), else from the measurement stamps of
+  consecutive strokes (``measured_at_epoch``), else the registered one;
+- the pump intake pressure: from the pump card's fluid load, the gap between the upper and the
+  lower load line of the downhole card (analysis.downhole_card, Gibbs 1963),
+  ``dF = A_p (p_d - p_s)`` (seed Eq. 33's fluid load; physics.md section 4's Fo);
+- the rod damping: the dimensionless nu at which the simulator's surface card fits the measured
+  ones best by the seed's card difference (Eq. 43, :func:`rodpump.inversion.card_difference`),
+  a log grid simulated in one batch and a parabola through the best three (seed Fig. 5,
+  :func:`rodpump.inversion.parabola_minimum`) -- the inversion's machinery, with the normal
+  card's damping as its parameter;
+- the load noise seen in the cards: a robust estimate of white noise from the second
+  differences of the load (the median absolute deviation, Donoho & Johnstone 1994, Biometrika
+  81(3), applied to the finest-scale differences), as a share of the fluid load -- the unit of
+  :data:`rodpump.dataset.MEASUREMENT_ERROR`'s ``noise``.
+
+A cards' set is assumed to be mostly from the well's normal operation; each quantity is a median
+over the cards (the damping fits all of them at once), so a few faulty cards move it little.
+Pure numpy; SI inside: positions [m], loads [N], times [s], pressures [Pa].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .analysis import downhole_card
+from .cards import MeasuredCards, card_area, prepare_cards
+from .conditions import fault_parameters
+from .inversion import card_difference, parabola_minimum
+from .solver import Perturbation, simulate
+from .wells import PumpingUnit, Well
+
+POINTS = 200  # samples per prepared card
+#: Damping factors nu searched (log grid; wells.py accepts 0.005 - 2; 0.05-0.15 is typical,
+#: physics.md section 1, and vendors use almost none on some wells, issue 12).
+DAMPING_GRID = tuple(float(v) for v in np.geomspace(0.005, 0.6, 10))
+DAMPING_LIMITS = (0.005, 2.0)
+#: A stroke period from consecutive measurement stamps is believed within these shares of the
+#: registered one (stamps farther apart are not consecutive strokes).
+PERIOD_FROM_STAMPS = (0.6, 1.6)
+#: Shares of the plunger's travel over which a load line is read (away from the valve events).
+LOAD_LINE_BAND = {"up": (0.3, 0.8), "down": (0.2, 0.6)}
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A well's operating point for its training set and where it came from.
+
+    ``well`` the well to simulate; ``source`` ``"registered"`` (no cards) or ``"cards"``;
+    ``values`` the fitted quantities (SI, unit-suffixed keys) and how each was obtained.
+    """
+
+    well: Well
+    source: str
+    values: dict = field(default_factory=dict)
+
+    def as_meta(self) -> dict:
+        """The model metadata's record of it: ``calibration_source`` and ``calibration``."""
+        return {"calibration_source": self.source, "calibration": self.values or None}
+
+
+def registered(well: Well) -> Calibration:
+    """No cards yet: the registered parameters as they are."""
+    return Calibration(well, "registered", {})
+
+
+def time_ordered(position: np.ndarray, load: np.ndarray, time: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, bool]:
+    """One card (position [m], load [N], times [s] or None) in time order: sorted by its times
+    where given, then reversed if the loop runs counter-clockwise in the position-load plane (a
+    beam-pumped surface card's upstroke loads lie above its downstroke loads when time runs
+    forward, so its signed area, :func:`rodpump.cards.card_area`, is positive). Returns the
+    card and whether it was reversed."""
+    x, f = np.asarray(position, dtype=float), np.asarray(load, dtype=float)
+    t = None if time is None else np.asarray(time, dtype=float)
+    if t is not None:
+        order = np.argsort(t, kind="stable")
+        x, f, t = x[order], f[order], t[order]
+    backwards = bool(card_area(x, f) < 0)
+    if backwards:
+        x, f = x[::-1], f[::-1]
+        t = None if t is None else t[-1] - t[::-1] + t[0]
+    return x, f, t, backwards
+
+
+def stroke_period(cards: Sequence[Mapping], registered_period: float) -> tuple[float, str]:
+    """The stroke period [s] and its source: the median over cards with sample times ``time_s``
+    [s] of (last - first + one median step); else the median gap of consecutive
+    ``measured_at_epoch`` [s] stamps when it is one stroke (within :data:`PERIOD_FROM_STAMPS` of
+    ``registered_period`` [s]); else ``registered_period``."""
+    spans = []
+    for card in cards:
+        t = card.get("time_s")
+        if t is not None and len(t) > 2:
+            t = np.sort(np.asarray(t, dtype=float))
+            spans.append(t[-1] - t[0] + np.median(np.diff(t)))
+    if spans:
+        return float(np.median(spans)), "time_s"
+    stamps = np.sort([c["measured_at_epoch"] for c in cards if c.get("measured_at_epoch") is not None])
+    if stamps.size > 1:
+        gap = float(np.median(np.diff(stamps)))
+        if PERIOD_FROM_STAMPS[0] * registered_period <= gap <= PERIOD_FROM_STAMPS[1] * registered_period:
+            return gap, "measured_at"
+    return float(registered_period), "registered"
+
+
+def load_lines(pump_position: np.ndarray, pump_load: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Upper and lower load line [N] of downhole cards (B, n) in time order from bottom dead
+    centre (plunger position [m], load [N]): the median load over the middle of the upstroke and
+    of the downstroke (:data:`LOAD_LINE_BAND`, shares of the plunger's travel), away from the
+    valve events and the stress-wave ringing at the dead points."""
+    x, f = np.atleast_2d(pump_position), np.atleast_2d(pump_load)
+    low = x.min(axis=1, keepdims=True)
+    share = (x - low) / np.maximum(x.max(axis=1, keepdims=True) - low, 1e-9)
+    top = np.argmax(x, axis=1)[:, None]
+    index = np.arange(x.shape[1])[None, :]
+    up = (index <= top) & (share >= LOAD_LINE_BAND["up"][0]) & (share <= LOAD_LINE_BAND["up"][1])
+    down = (index > top) & (share >= LOAD_LINE_BAND["down"][0]) & (share <= LOAD_LINE_BAND["down"][1])
+    upper = np.array([np.median(row[m]) if m.any() else np.max(row) for row, m in zip(f, up)])
+    lower = np.array([np.median(row[m]) if m.any() else np.min(row) for row, m in zip(f, down)])
+    return upper, lower
+
+
+def noise_level(load: np.ndarray) -> np.ndarray:
+    """White load noise sigma [N] of cards (B, n) at equal time steps: 1.4826 MAD of the fourth
+    differences / sqrt(70) (a fourth difference of white noise has variance 70 sigma^2 and damps
+    the card's own stress-wave ripple, 20 harmonics on 200 samples, to a fifteenth; the median
+    absolute deviation ignores the few samples at the card's corners where the load itself bends;
+    Donoho & Johnstone 1994)."""
+    f = np.atleast_2d(np.asarray(load, dtype=float))
+    fourth = np.diff(np.concatenate([f[:, -2:], f, f[:, :2]], axis=1), n=4, axis=1)
+    mad = np.median(np.abs(fourth - np.median(fourth, axis=1, keepdims=True)), axis=1)
+    return 1.4826 * mad / np.sqrt(70.0)
+
+
+def prepared(cards: Sequence[Mapping], points: int = POINTS) -> tuple[np.ndarray, np.ndarray, int]:
+    """The cards (``position_m`` [m], ``load_n`` [N], optional ``time_s`` [s]) each put in time
+    order (:func:`time_ordered`) and resampled to ``points`` equal time steps from bottom dead
+    centre (:func:`rodpump.cards.prepare_cards`): (position (B, points), load (B, points),
+    how many were reversed)."""
+    ordered = [time_ordered(c["position_m"], c["load_n"], c.get("time_s")) for c in cards]
+    measured = MeasuredCards.from_arrays([o[0] for o in ordered], [o[1] for o in ordered], [o[2] for o in ordered])
+    x, f = prepare_cards(measured, points)
+    return x, f, sum(o[3] for o in ordered)
+
+
+def _differences(position: np.ndarray, load: np.ndarray, simulated_load: np.ndarray) -> np.ndarray:
+    """Seed Eq. 43 of each simulated load curve (S, n) [N] against measured cards (B, n)
+    (position [m], load [N]), averaged over the cards, each curve taken about its own mean: a
+    constant load difference (a load cell's offset, the mean of friction the simulator does not
+    carry) is the measurement model's, not the damping's."""
+    simulated = simulated_load - simulated_load.mean(axis=1, keepdims=True)
+    return np.mean([card_difference(x, f - f.mean(), simulated) for x, f in zip(position, load)], axis=0)
+
+
+def fit_damping(well: Well, position: np.ndarray, load: np.ndarray, grid: Sequence[float] = DAMPING_GRID,
+                intake_pressures: Sequence[float] | None = None, **options) -> tuple[float, float, dict]:
+    """The damping factor nu [-] whose simulated normal surface card fits the measured cards
+    (B, n) (position [m], load [N], equal time steps from bottom dead centre) best by the seed's
+    card difference (Eq. 43) averaged over the cards, each load about its mean: ``grid``
+    simulated in one batch, each at its own pump intake pressure [Pa] when
+    ``intake_pressures`` are given (the one the pump card gives at that damping), then the
+    parabola through the best three (in log nu). Returns (nu, the mean Eq. 43 difference [-] at
+    the best grid point, the grid and its differences). ``options`` go to
+    :func:`rodpump.solver.simulate`."""
+    grid = np.asarray(grid, dtype=float)
+    faults = fault_parameters(["normal"] * grid.size, np.zeros(grid.size))
+    base = well.with_changes(damping=1.0)  # the perturbation carries nu itself
+    pert = replace(Perturbation.none(grid.size), damping=grid)
+    if intake_pressures is not None:  # each card's intake as a submergence factor of the base's
+        head = max(well.pump_intake_pressure - well.casing_pressure, 1e5)
+        base = base.with_changes(pump_intake_pressure=well.casing_pressure + head)
+        pert = replace(pert, submergence=(np.asarray(intake_pressures, dtype=float) - well.casing_pressure) / head)
+    options = {"points": position.shape[1], "max_strokes": 12} | options
+    sims = simulate(base, faults, pert, **options)
+    errors = _differences(position, load, sims.load)
+    nu = float(np.clip(np.exp(parabola_minimum(np.log(grid), errors)), *DAMPING_LIMITS))
+    return nu, float(errors.min()), {"damping_grid": grid.round(5).tolist(),
+                                     "card_difference": errors.round(5).tolist()}
+
+
+def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool = True) -> Calibration:
+    """The well's operating point fitted to its recent measured surface ``cards`` (mappings with
+    ``position_m`` [m], ``load_n`` [N], optional ``time_s`` [s] and ``measured_at_epoch`` [s]);
+    with no cards, :func:`registered`. See the module docstring for each quantity.
+
+    Order: the motion and the stroke rate (they fix the downhole card's time base), then the
+    damping and the intake pressure together: each damping of the grid simulated at the intake
+    pressure the pump card gives at that damping."""
+    cards = [c for c in (cards or []) if c.get("position_m") is not None and len(c["position_m"]) >= 16]
+    if not cards:
+        return registered(well)
+    x, f, backwards = prepared(cards)
+    period, period_source = stroke_period(cards, well.period)
+    trace = x.mean(axis=0)  # equal time steps from bottom dead centre, each card's own bottom at 0
+    stroke = float(np.ptp(trace))
+    moving = well.with_changes(unit=PumpingUnit("measured", trace=tuple(np.round(trace, 6).tolist())),
+                               stroke_length=stroke, strokes_per_minute=60.0 / period)
+    low, high = well.casing_pressure, 0.9 * well.discharge_pressure  # fluid level at the pump .. full
+    A_p = well.pump.plunger_area
+
+    def intake(w: Well) -> tuple[float, float]:
+        pump = downhole_card(x, f, w)
+        upper, lower = load_lines(pump.position, pump.load)
+        card_fluid_load = float(np.median(upper - lower))
+        return float(np.clip(w.discharge_pressure - card_fluid_load / A_p, low, high)), card_fluid_load
+
+    values: dict = {
+        "cards": len(cards),
+        "reversed_cards": int(backwards),
+        "stroke_length_m": stroke,
+        "surface_motion": "measured",
+        "strokes_per_minute": 60.0 / period,
+        "strokes_per_minute_source": period_source,
+        "registered": {"strokes_per_minute": well.strokes_per_minute, "stroke_length_m": well.stroke_length,
+                       "damping": well.damping, "pump_intake_pressure_pa": well.pump_intake_pressure,
+                       "pumping_unit": well.unit.kind},
+    }
+    if fit_damping_too:
+        # damping and intake pressure jointly: each damping of the grid at the intake pressure its
+        # own pump card gives (a lower damping leaves a larger load-line gap downhole)
+        intakes = [intake(moving.with_changes(damping=float(nu)))[0] for nu in DAMPING_GRID]
+        nu, fit, grid = fit_damping(moving, x, f, DAMPING_GRID, intakes)
+        values |= {"damping": nu, "damping_source": "cards: seed Eq. 43 fit", "card_difference": fit, **grid}
+    else:
+        nu = well.damping
+        values |= {"damping": nu, "damping_source": "registered"}
+    p_s, card_fluid_load = intake(moving.with_changes(damping=nu))
+    calibrated = moving.with_changes(damping=nu, pump_intake_pressure=p_s)
+    sigma = float(np.median(noise_level(f)))
+    values |= {
+        "pump_intake_pressure_pa": p_s,
+        "card_fluid_load_n": card_fluid_load,
+        "fluid_load_n": calibrated.fluid_load,
+        # the part of the card's fluid load no intake pressure between the casing pressure and a
+        # full column explains (friction, a load-cell error or the registered lift)
+        "fluid_load_unexplained_n": card_fluid_load - calibrated.fluid_load,
+        "load_noise_n": sigma,
+        "load_noise_share_of_fluid_load": sigma / max(card_fluid_load, 1e-9),
+    }
+    return Calibration(calibrated, "cards", values)

@@ -1,0 +1,101 @@
+"""Per-well calibration on the well's own cards (rodpump.calibration), and the real well 6679658
+as an example well (examples/wells/well_6679658.json) against its vendor's downhole card."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rodpump.analysis import downhole_card, pump_fillage
+from rodpump.calibration import calibrate, registered, time_ordered
+from rodpump.conditions import fault_parameters
+from rodpump.solver import simulate
+from rodpump.wells import INCH, WellError, well_from_dict, well_to_dict
+from tests.conftest import load_example
+
+FIELD = Path(__file__).resolve().parents[2] / "data" / "field" / "well_6679658.json"
+LBF = 4.4482216152605  # [N]
+
+
+def _measured_cards(well, count=4, noise=0.01, points=240, seed=1):
+    """Normal cards of ``well`` as a controller would send them: noise (share of Fo), each
+    starting elsewhere in the stroke, sample times, a minute apart."""
+    sim = simulate(well, fault_parameters(["normal"] * count, np.zeros(count)), points=points, max_strokes=12)
+    rng = np.random.default_rng(seed)
+    cards = []
+    for i in range(count):
+        load = sim.load[i] + rng.normal(0.0, noise * well.fluid_load, points)
+        shift = 37 * i
+        cards.append({"position_m": np.roll(sim.position[i], shift).tolist(), "load_n": np.roll(load, shift).tolist(),
+                      "time_s": (100.0 * i + sim.time[i]).tolist(), "measured_at_epoch": 1.7e9 + 60.0 * i})
+    return cards
+
+
+@pytest.mark.parametrize("name", ["rp11l_example", "seed_well_06"])
+def test_recovers_damping_stroke_rate_noise_and_intake(name):
+    registered_well = load_example(name)  # registered at nu 0.1
+    true = registered_well.with_changes(damping=0.05, strokes_per_minute=registered_well.strokes_per_minute * 1.08)
+    calibration = calibrate(registered_well, _measured_cards(true))
+    values = calibration.values
+    assert calibration.source == "cards"
+    assert values["strokes_per_minute_source"] == "time_s"
+    assert values["strokes_per_minute"] == pytest.approx(true.strokes_per_minute, rel=0.005)
+    assert values["damping"] == pytest.approx(0.05, rel=0.2)
+    assert values["load_noise_n"] == pytest.approx(0.01 * true.fluid_load, rel=0.25)
+    assert calibration.well.fluid_load == pytest.approx(true.fluid_load, rel=0.03)
+    assert calibration.well.stroke_length == pytest.approx(true.stroke_length, rel=0.01)
+    assert calibration.well.unit.kind == "measured"
+    assert calibration.well.damping == values["damping"]
+
+
+def test_reversed_cards_and_stamps():
+    true = load_example("seed_well_06").with_changes(damping=0.05)
+    cards = _measured_cards(true, count=3)
+    forward = cards[0]
+    x, f, _, backwards = time_ordered(forward["position_m"][::-1], forward["load_n"][::-1])
+    assert backwards and np.allclose(x, forward["position_m"]) and np.allclose(f, forward["load_n"])
+    # no sample times: the stroke rate from consecutive strokes' stamps
+    stamped = [{k: v for k, v in c.items() if k != "time_s"} | {"measured_at_epoch": 1e9 + i * true.period * 1.05}
+               for i, c in enumerate(cards)]
+    calibration = calibrate(true, stamped, fit_damping_too=False)
+    assert calibration.values["strokes_per_minute_source"] == "measured_at"
+    assert calibration.values["strokes_per_minute"] == pytest.approx(true.strokes_per_minute / 1.05, rel=1e-6)
+
+
+def test_no_cards_means_registered():
+    well = load_example("seed_well_06")
+    for cards in (None, []):
+        calibration = calibrate(well, cards)
+        assert calibration.well is well
+        assert calibration.as_meta() == {"calibration_source": "registered", "calibration": None}
+    assert registered(well).source == "registered"
+
+
+def test_measured_unit_round_trips_and_validates():
+    well = load_example("well_6679658")
+    assert well.unit.kind == "measured" and len(well.unit.trace) == 200
+    assert well_from_dict(well_to_dict(well)) == well
+    data = json.loads((Path(__file__).resolve().parents[2] / "examples/wells/well_6679658.json").read_text())
+    data["pumping_unit"]["position_in"] = [1.0] * 20
+    with pytest.raises(WellError) as err:
+        well_from_dict(data)
+    assert err.value.field == "pumping_unit.position_in"
+
+
+def test_well_6679658_downhole_card_matches_the_vendors():
+    """The example well's downhole card, computed at the vendor's zero damping from the measured
+    card put in time order, is within 3 % (RMS, of the vendor's load range) of the vendor's; the
+    fillage near the vendor's 97.9 %; the example's unit is the measured motion."""
+    field = json.loads(FIELD.read_text())
+    well = load_example("well_6679658")
+    position = np.array(field["cardData"]["Position"])[::-1] * INCH  # stored in reverse time order
+    load = np.array(field["cardData"]["Load"])[::-1] * LBF
+    assert np.allclose(np.array(well.unit.trace) / INCH, np.round(position / INCH, 2))
+    vendor = np.array(field["downholeCard"]["Load"]) * LBF  # the vendor's samples at the same times
+    card = downhole_card(position - position.min(), load, well.with_changes(damping=0.0))
+    share = np.sqrt(np.mean((card.load - vendor) ** 2)) / np.ptp(vendor)
+    assert share < 0.03
+    vendor_position = np.array(field["downholeCard"]["Position"]) * INCH
+    assert np.sqrt(np.mean((card.position - (vendor_position - vendor_position.min())) ** 2)) < 0.01 * np.ptp(vendor_position)
+    assert pump_fillage(card.position, card.load) == pytest.approx(0.9792, abs=0.03)
