@@ -190,17 +190,26 @@ def fit_damping(well: Well, position: np.ndarray, load: np.ndarray, grid: Sequen
                                      "card_difference": errors.round(5).tolist()}
 
 
+def _usable(card: Mapping) -> bool:
+    """A card with at least 16 samples, a stroke of 5 cm or more and a load that varies."""
+    x, f = card.get("position_m"), card.get("load_n")
+    if x is None or f is None or len(x) < 16 or len(x) != len(f):
+        return False
+    return bool(np.ptp(np.asarray(x, dtype=float)) >= 0.05 and np.ptp(np.asarray(f, dtype=float)) > 0)
+
+
 def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool = True) -> Calibration:
     """The well's operating point fitted to its recent measured surface ``cards`` (mappings with
     ``position_m`` [m], ``load_n`` [N], optional ``time_s`` [s] and ``measured_at_epoch`` [s]);
-    with no cards, :func:`registered`. See the module docstring for each quantity.
+    with no usable cards (:func:`_usable`), the registered well. See the module docstring for each quantity.
 
     Order: the motion and the stroke rate (they fix the downhole card's time base), then the
     damping and the intake pressure together: each damping of the grid simulated at the intake
     pressure the pump card gives at that damping."""
-    cards = [c for c in (cards or []) if c.get("position_m") is not None and len(c["position_m"]) >= 16]
+    given = list(cards or [])
+    cards = [c for c in given if _usable(c)]
     if not cards:
-        return registered(well)
+        return Calibration(well, "registered", {"unusable_cards": len(given)} if given else {})
     x, f, backwards = prepared(cards)
     period, period_source = stroke_period(cards, well.period)
     trace = x.mean(axis=0)  # equal time steps from bottom dead centre, each card's own bottom at 0

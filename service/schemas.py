@@ -127,3 +127,5 @@ class TrainingRequest(BaseModel):
     per_condition: int = Field(64, ge=8, le=256, description="training cards per condition")
     seed: int = Field(0, ge=0, le=2**31 - 1)
     optimise: bool = Field(False, description="the seed's genetic-algorithm optimisation (slower)")
+    calibrate: bool = Field(True, description="fit the well's operating point (motion, stroke rate, damping, "
+                            "intake pressure, noise) to its recent stored cards first, where it has any")

@@ -125,8 +125,9 @@ def start_training(redis: Redis, settings: Settings, well_id: str, request, metr
     for _ in range(3):
         job_id = uuid.uuid4().hex
         if redis.set(lock, job_id, nx=True, ex=settings.train_timeout_s + 120):
+            cards = calibration_cards(redis, well_id, settings.calibration_cards if request.calibrate else 0)
             enqueue(redis, settings, "train", "worker.jobs.train_model", stored.as_dict()["well"], well_id,
-                    request.model_dump(), kind="training", timeout=settings.train_timeout_s,
+                    request.model_dump(), cards, kind="training", timeout=settings.train_timeout_s,
                     meta={"well_id": well_id}, job_id=job_id)
             metrics.jobs_enqueued.labels(queue="train").inc()
             return job_id, True
@@ -148,6 +149,18 @@ def start_training(redis: Redis, settings: Settings, well_id: str, request, metr
                 pipe.delete(lock)
                 pipe.execute()
     raise ApiError(409, "training_conflict", "could not start or find the training job; retry")
+
+
+def calibration_cards(redis: Redis, well_id: str, count: int) -> list[dict]:
+    """The well's ``count`` newest stored cards as the training job's calibration takes them
+    (rodpump.calibration.calibrate): ``position_m`` [m], ``load_n`` [N], ``time_s`` [s] or None,
+    ``measured_at_epoch`` [s]; none for ``count`` 0."""
+    if count <= 0:
+        return []
+    records, _ = card_store.page(redis, well_id, 0, count)
+    return [{"position_m": r["card"]["position_m"], "load_n": r["card"]["load_n"],
+             "time_s": r["card"].get("time_s"), "measured_at_epoch": r.get("measured_at_epoch")}
+            for r in records if r.get("card")]
 
 
 def model_versions(registry, well_id: str) -> dict:

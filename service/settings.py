@@ -28,6 +28,9 @@ class Settings(BaseSettings):
         1.0, ge=0, description="how long the card intake reuses a well's parameters read from Redis [s]: a PUT "
         "applies at once on the API process that took it, within this time on the others; 0: read for every batch")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch")
+    calibration_cards: int = Field(
+        16, ge=0, le=200, description="newest stored cards a training job fits the well's operating point to "
+        "(rodpump.calibration); 0: train at the registered parameters")
     train_timeout_s: int = Field(900, ge=30, description="RQ timeout of a training job [s]")
     invert_timeout_s: int = Field(300, ge=10, description="RQ timeout of a production inversion [s]")
     var_dir: Path = Field(Path("var"), description="embedded Redis data (append-only file) and logs")

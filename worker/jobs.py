@@ -82,21 +82,36 @@ def simulate_cards(well: dict, request: dict) -> dict:
 
 
 @reports_errors
-def train_model(well: dict, well_id: str, options: dict) -> dict:
-    """Simulate a training set near the well's operating point, train and compare the candidate
-    classifiers, export the best to ONNX, verify the export, store and activate it
-    (``POST /v1/wells/{id}/models``)."""
+def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | None = None) -> dict:
+    """Fit the well's operating point to its recent measured ``cards`` where it has any
+    (:func:`rodpump.calibration.calibrate`: motion, stroke rate, damping, intake pressure, noise;
+    none: the registered parameters), simulate a training set there, train and compare the
+    candidate classifiers, export the best to ONNX, verify the export, store and activate it
+    (``POST /v1/wells/{id}/models``). The model's meta records ``calibration_source``
+    (``registered`` or ``cards``) and the fitted values."""
     from modelstore import ModelStore  # noqa: PLC0415
+
+    from rodpump.calibration import calibrate  # noqa: PLC0415
+    from rodpump.calibration import registered as registered_calibration  # noqa: PLC0415
 
     from .training import train_and_store  # noqa: PLC0415
 
+    report_progress("calibrating", 0.0)
+    registered = well_from_dict(well)
+    try:
+        calibration = calibrate(registered, cards)
+    except ValueError as exc:  # cards the calibration cannot use (CardError is one): train as registered
+        calibration = registered_calibration(registered)
+        calibration.values["error"] = f"{type(exc).__name__}: {exc}"[:300]
     report_progress("simulating", 0.0)
     store = ModelStore(os.environ.get("MODEL_DIR", "models"))
-    return train_and_store(
-        well_from_dict(well), store, well_id,
+    result = train_and_store(
+        calibration.well, store, well_id,
         per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress,
+        extra_meta=calibration.as_meta(),
     )
+    return {**result, "calibration_source": calibration.source}
 
 
 @reports_errors
