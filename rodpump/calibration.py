@@ -187,7 +187,7 @@ def fit_damping(well: Well, position: np.ndarray, load: np.ndarray, grid: Sequen
     errors = _differences(position, load, sims.load)
     nu = float(np.clip(np.exp(parabola_minimum(np.log(grid), errors)), *DAMPING_LIMITS))
     return nu, float(errors.min()), {"damping_grid": grid.round(5).tolist(),
-                                     "card_difference": errors.round(5).tolist()}
+                                     "card_difference_grid": errors.round(5).tolist()}
 
 
 def _usable(card: Mapping) -> bool:
