@@ -139,7 +139,8 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
                                             "seed": args.seed}},
     )
     print(f"fleet model {result['version']}: {result['classifier']} on {result['feature_set']}, validation "
-          f"accuracy {result['validation_accuracy']:.3f}, in {store.root / FLEET / result['version']}")
+          f"accuracy {result['validation_accuracy']:.3f}, calibration temperature {result['temperature']:.3f}, "
+          f"out-of-distribution threshold {result['ood_threshold']:.2f}, in {store.root / FLEET / result['version']}")
     return 0
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from rodpump import onnx_export
 from rodpump.classifiers import CLASSIFIERS, evaluate, fit, optimised_params, predicted_labels
 from rodpump.conditions import CONDITION_IDS
+from rodpump.confidence import fit_confidence
 from rodpump.features import IMPROVED
 
 
@@ -89,6 +90,10 @@ def train_and_store(
     onnx_bytes = onnx_export.to_onnx(best["classifier"], best["model"], X_valid.shape[1])
     report("validating", 0.9)
     onnx_bytes, check = onnx_export.verified_export(best["classifier"], best["model"], onnx_bytes, X_valid)
+    # calibration and the out-of-distribution threshold on the validation cards, from the
+    # probabilities as the service will get them (the exported graph's, float32)
+    served = onnx_export.onnx_session(onnx_bytes).run(["probabilities"], {"features": X_valid.astype(np.float32)})[0]
+    calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid, served, y_valid)
     report("activating", 0.95)
     summary = lambda c: {k: c[k] for k in ("classifier", "feature_set", "training", "training_accuracy")} | {  # noqa: E731
         "validation_accuracy": c["metrics"]["accuracy"], "validation_macro_accuracy": c["metrics"]["macro_accuracy"],
@@ -105,6 +110,8 @@ def train_and_store(
         "validation_set": {"cards": int(len(y_valid)), "seed": seed + 7919, "spread": 1.5},
         "validation": best["metrics"],
         "export_check": check,
+        "calibration": calibration,
+        "ood": ood | {"feature_set": best["feature_set"]},
         "candidates": [summary(c) for c in candidates],
         "well": None if well is None else well_to_dict(well),
         **(extra_meta or {}),
@@ -116,5 +123,6 @@ def train_and_store(
     return {"version": version.version, "classifier": best["classifier"], "feature_set": best["feature_set"],
             "validation_accuracy": best["metrics"]["accuracy"],
             "validation_macro_accuracy": best["metrics"]["macro_accuracy"], "activated": activate,
+            "temperature": calibration["temperature"], "ood_threshold": ood["threshold"],
             "candidates": meta["candidates"]}
 

@@ -1,5 +1,6 @@
 """A whole training run: candidates compared, the best exported, checked, stored and activated."""
 
+import numpy as np
 import pytest
 
 from modelstore import ModelStore
@@ -34,6 +35,14 @@ def test_training_run_stores_an_active_version(data, tmp_path):
     meta = store.active("w").meta
     assert meta["feature_set"] in ("ifd", "icm") and len(meta["candidates"]) == 4
     assert meta["validation"]["accuracy"] == max(c["validation_accuracy"] for c in meta["candidates"])
+    # calibrated on the validation cards, with a distance to the training cards for the service
+    calibration, ood = meta["calibration"], meta["ood"]
+    assert calibration["method"] == "temperature" and calibration["temperature"] == result["temperature"] > 0
+    assert calibration["cards"] == meta["validation_set"]["cards"]
+    assert calibration["nll_after"] <= calibration["nll_before"] + 1e-9
+    assert ood["threshold"] == result["ood_threshold"] > 0 and ood["feature_set"] == meta["feature_set"]
+    assert np.array(ood["whitening"]).shape == (meta["n_features"],) * 2
+    assert np.array(ood["centroids"]).shape == (16, meta["n_features"])
     assert ["features", "training", "exporting", "validating", "activating", "done"] == \
         [s for i, s in enumerate(stages) if s != "training" or stages[i - 1] != "training"][:6]
 
