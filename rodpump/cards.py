@@ -4,11 +4,16 @@ A card is one stroke of polished-rod (or pump) position [m] and load [N] in time
 arrays of shape (..., n); functions on such arrays vectorise over leading batch axes. Measured
 cards come with any number of points, so the checks and preparation of measured cards take a
 batch of them end to end (:class:`MeasuredCards`), one card or many.
+
+Real card streams carry mistakes that a card's own samples reveal: (0, 0) padding, samples in
+reverse time order, a position of the wrong sign. :func:`measured_cards` puts these right at
+intake, before anything else sees the card, and records what it did (``corrections``), so
+that the card stored, prepared and fed to the features is the stroke as it happened.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from itertools import chain
 
@@ -65,6 +70,11 @@ def high_frequency_content(load: np.ndarray) -> np.ndarray:
 MIN_POINTS = 40
 MAX_POINTS = 5000
 MAX_LOAD = 2.0e6  # [N] about 450,000 lbf: beyond any pumping unit's structure rating
+#: A loop that encloses this share of its bounding box running counter-clockwise runs backwards
+#: in time. Forward field cards enclose 0.26-0.9 of it clockwise, their figure-eights (heavy oil,
+#: valves that barely open) and near-lines (parted rods, failed valves) a few hundredths either
+#: way: those are left as they come.
+REVERSED_AREA = 0.25
 
 
 class CardError(ValueError):
@@ -80,7 +90,9 @@ class CardError(ValueError):
 class MeasuredCards:
     """A batch of measured cards of any lengths, stored end to end: ``position`` [m] and
     ``load`` [N] of shape (N,), card ``i`` being the ``lengths[i]`` samples from ``starts[i]``;
-    ``time`` [s] per card (an array, or None for a card sampled at a fixed rate).
+    ``time`` [s] per card (an array, or None for a card sampled at a fixed rate);
+    ``corrections``: what :func:`measured_cards` put right, a quality flag's name to one bool
+    per card (empty for cards that did not come through it).
 
     Controllers report anything from 100 to a few thousand points per card; holding a batch end
     to end lets every check run as a handful of numpy calls for the whole batch, where per-card
@@ -91,6 +103,7 @@ class MeasuredCards:
     load: np.ndarray
     lengths: np.ndarray
     time: tuple[np.ndarray | None, ...]
+    corrections: dict[str, np.ndarray] = field(default_factory=dict, compare=False)
 
     @classmethod
     def from_arrays(cls, positions, loads, times=None) -> MeasuredCards:
@@ -137,6 +150,18 @@ class MeasuredCards:
         index = np.arange(values.size)
         return np.minimum.reduceat(np.where(values == lowest, index, values.size), starts) - starts
 
+    def signed_area(self) -> np.ndarray:
+        """Each card's :func:`card_area` [J] (positive clockwise), closing each loop on itself."""
+        x, f, starts = self.position, self.load, self.starts
+        last = starts + self.lengths - 1
+        # the shoelace terms of all steps of the batch end to end; each card's sum takes in the
+        # step from its last sample to the next card's first, which is swapped for its closing one
+        terms = f[:-1] * x[1:] - x[:-1] * f[1:]
+        area = np.add.reduceat(terms, np.minimum(starts, terms.size - 1)) if terms.size else np.zeros(1)
+        area[:-1] -= terms[last[:-1]]
+        area += f[last] * x[starts] - x[last] * f[starts]
+        return 0.5 * area
+
     def card(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         start = int(self.starts[i])
         stop = start + int(self.lengths[i])
@@ -151,14 +176,22 @@ def _flat(values, cards: list[int], count: int) -> np.ndarray:
 
 def measured_cards(positions, loads, times=None, position_factor=1.0, load_factor=1.0
                    ) -> tuple[MeasuredCards, list[CardError | None]]:
-    """Check a batch of measured cards and gather the usable ones end to end.
+    """Check a batch of measured cards, put right what a card's own samples show to be wrong,
+    and gather the usable ones end to end.
 
     ``positions``, ``loads`` (and ``times`` [s], per card an array or None): one sequence of
     numbers per card, in the units whose SI factors ``position_factor`` [m per unit] and
     ``load_factor`` [N per unit] give (scalars, or one per card). Returns the usable cards in SI
     units, in input order, and per input card None or the :class:`CardError` of the first check
-    it fails: lengths that differ, fewer than 40 or more than 5,000 points, NaN or infinite
-    values, a constant position, sample times that do not increase, absurd loads.
+    it fails: lengths that differ, fewer than 40 or more than 5,000 points (also once its
+    padding is removed), NaN or infinite values, a constant position, sample times that do not
+    increase, absurd loads.
+
+    What is put right, in this order, each recorded in the cards' ``corrections`` under its
+    quality flag (see :func:`_without_padding` and :func:`_oriented` for the reasoning):
+    ``padded`` (leading or trailing (0, 0) samples removed), ``position_inverted`` (position
+    negated), ``reversed`` (samples put back in time order); ``counter_clockwise`` flags a
+    card whose sample times say it runs forward though its loop runs backwards.
     """
     count = len(positions)
     times = [None] * count if times is None else list(times)
@@ -180,6 +213,7 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
     load = _flat(loads, sized, total) * _per_sample(load_factor, sized, lengths)
     cards = MeasuredCards(position, load, lengths, tuple(None if times[i] is None else np.asarray(times[i], float)
                                                          for i in sized))
+    cards, padded = _without_padding(cards)
     if sized:
         (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
         # each card's largest |value|, from its bounds; NaN and inf carry into the bounds, so a card
@@ -193,12 +227,16 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
         constant_x = span_x <= 1e-6 * np.maximum(1.0, largest_x)
         constant_f = span_f <= 0
         absurd = largest_f > MAX_LOAD
+        short = cards.lengths < MIN_POINTS  # only a padded card can be, once its padding is off
         timed = np.array([t is not None for t in cards.time])
         # the checks of the cards that fail one (or have sample times), in order
-        for k in np.flatnonzero(bad_position | bad_load | constant_x | constant_f | absurd | timed):
+        for k in np.flatnonzero(bad_position | bad_load | constant_x | constant_f | absurd | short | timed):
             i = sized[k]
             x, f, t = cards.card(k)
-            if bad_position[k]:
+            if short[k]:
+                errors[i] = CardError("position", f"has {x.size} points once its (0, 0) padding is removed; "
+                                      f"a card needs {MIN_POINTS} to {MAX_POINTS}")
+            elif bad_position[k]:
                 errors[i] = CardError(f"position[{np.flatnonzero(~np.isfinite(x))[0]}]", "is not a finite number")
             elif bad_load[k]:
                 errors[i] = CardError(f"load[{np.flatnonzero(~np.isfinite(f))[0]}]", "is not a finite number")
@@ -212,10 +250,99 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
                 errors[i] = _time_error(t)
     usable = np.array([errors[i] is None for i in sized], dtype=bool)
     if not usable.all():
-        keep = np.repeat(usable, lengths)
-        cards = MeasuredCards(position[keep], load[keep], lengths[usable],
+        keep = np.repeat(usable, cards.lengths)
+        cards = MeasuredCards(cards.position[keep], cards.load[keep], cards.lengths[usable],
                               tuple(t for t, ok in zip(cards.time, usable) if ok))
-    return cards, errors
+        padded = padded[usable]
+    return _oriented(cards, padded), errors
+
+
+def _without_padding(cards: MeasuredCards) -> tuple[MeasuredCards, np.ndarray]:
+    """The cards without the runs of exact (0, 0) samples that some controllers pad a short card
+    with (a tenth of a Chinese field's cards are 200 points padded to 250), and per card whether
+    it was trimmed. A run at either end counts as padding only where the real samples next to
+    it carry a tenth of the card's peak load or more: no polished rod drops from that to exactly
+    zero load and position from one sample to the next, while a card whose load does fall to
+    zero (a heavy-oil card's unloaded stretch, a parted rod) reaches bottom dead centre at zero
+    load with real (0, 0) samples, which are kept."""
+    trimmed = np.zeros(len(cards), dtype=bool)
+    if not len(cards):
+        return cards, trimmed
+    x, f, starts, n = cards.position, cards.load, cards.starts, cards.lengths
+    ends = starts + n - 1
+    # only a card that starts or ends on (0, 0) can be padded: a look at two samples per card, and
+    # a closer one at those (rare: a tenth of the cards where a controller pads)
+    candidates = np.flatnonzero(((x[starts] == 0) & (f[starts] == 0)) | ((x[ends] == 0) & (f[ends] == 0)))
+    first, last = starts.copy(), ends.copy()  # each card's first and last real sample
+    for k in candidates.tolist():
+        card = slice(starts[k], ends[k] + 1)
+        real = np.flatnonzero((x[card] != 0) | (f[card] != 0))
+        if real.size:  # a card of nothing but zeros is left to the checks
+            a, b = starts[k] + real[0], starts[k] + real[-1]
+            # NaN loads fail the comparison: such a card is not trimmed, and fails its check as it is
+            if min(f[a], f[b]) >= 0.1 * f[card].max():
+                trimmed[k], first[k], last[k] = True, a, b
+    if not trimmed.any():
+        return cards, trimmed
+    keep = np.ones(x.size, dtype=bool)
+    for k in np.flatnonzero(trimmed).tolist():
+        keep[starts[k]:first[k]] = False
+        keep[last[k] + 1:ends[k] + 1] = False
+    time = tuple(t if t is None or not cut else t[a - s:b - s + 1]
+                 for t, cut, a, b, s in zip(cards.time, trimmed, first, last, starts))
+    return MeasuredCards(x[keep], f[keep], np.where(trimmed, last - first + 1, n), time), trimmed
+
+
+def _oriented(cards: MeasuredCards, padded: np.ndarray) -> MeasuredCards:
+    """The cards with their position's sign and their time order put right, and ``padded`` and
+    what was put right here as their ``corrections``.
+
+    A surface card runs clockwise in the (position, load) plane when time runs forward: the
+    rods take the fluid load on the upstroke and give it back on the downstroke, so the upper
+    line is the upstroke's. A counter-clockwise loop (enclosing more than
+    :data:`REVERSED_AREA` of its bounding box) has one of two mirrors applied to it, which the
+    loop alone cannot tell apart: its samples are in reverse time order, or its position has
+    the wrong sign (-x: the rod's travel from bottom dead centre counted downwards). The values tell:
+    a position at or below zero with its top at zero (within 5 % of the stroke) is a negated
+    one, and negating it restores the clockwise loop (``position_inverted``); any other
+    counter-clockwise card is reversed (``reversed``). A card at or below zero that runs
+    clockwise is a position measured from the top of the stroke (x - S): right as it is, and
+    :func:`prepare_cards` shifts it to the bottom. Sample times, where given, are the order:
+    such a card is never reversed, only flagged (``counter_clockwise``: a load or position
+    channel in an unexpected convention). What stays ambiguous: a negated position in reverse
+    time order runs clockwise and reads as measured from the top; and a position measured
+    downwards from the top (S - x, positive) reads as a reversed card. Both come out as the
+    card's mirror image, right only with sample times or the controller's convention.
+    """
+    timed = np.array([t is not None for t in cards.time], dtype=bool)
+    if not len(cards):
+        none = np.zeros(0, dtype=bool)
+        return MeasuredCards(cards.position, cards.load, cards.lengths, cards.time,
+                             {"padded": none, "position_inverted": none, "reversed": none,
+                              "counter_clockwise": none})
+    (low_x, high_x), (low_f, high_f) = cards.position_bounds, cards.load_bounds
+    span_x = high_x - low_x
+    backwards = cards.signed_area() < -REVERSED_AREA * span_x * (high_f - low_f)
+    below = np.abs(high_x) <= 0.05 * span_x
+    inverted = backwards & below
+    reversed_ = backwards & ~below & ~timed
+    x, f = cards.position, cards.load
+    if inverted.any():
+        x = np.where(np.repeat(inverted, cards.lengths), -x, x)
+    if reversed_.any():
+        starts, n = cards.starts, cards.lengths
+        order = np.arange(x.size)
+        samples = np.repeat(reversed_, n)
+        order[samples] = np.repeat(2 * starts + n - 1, n)[samples] - order[samples]
+        x, f = x[order], f[order]
+    corrections = {"padded": padded, "position_inverted": inverted, "reversed": reversed_,
+                   "counter_clockwise": backwards & ~below & timed}
+    out = MeasuredCards(x, f, cards.lengths, cards.time, corrections)
+    # the bounds are known already (a negated card's are its old ones negated and swapped): the
+    # checks took them, and the preparation and the flags need them again
+    out.__dict__.update(starts=cards.starts, load_bounds=cards.load_bounds,
+                        position_bounds=(np.where(inverted, -high_x, low_x), np.where(inverted, -low_x, high_x)))
+    return out
 
 
 def _per_sample(factor, cards: list[int], lengths: np.ndarray):
@@ -332,11 +459,29 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     return relative
 
 
-def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None) -> list[list[str]]:
-    """Flags for usable but suspicious cards: ``few_points`` (< 100: a computed downhole card
-    distorts), ``not_closed`` (end far from start), ``stroke_mismatch`` (more than 15 % off the
-    well's stroke), ``load_offset_suspected`` (minimum load below zero). ``stroke_length`` [m]:
-    the well's, one for all cards or one per card (None, 0 or NaN where none is known)."""
+def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None,
+                   static_load_max: float | np.ndarray | None = None) -> list[list[str]]:
+    """Flags for usable but suspicious cards: first what :func:`measured_cards` put right
+    (``padded``, ``position_inverted``, ``reversed``, ``counter_clockwise``: see there), then
+    ``few_points`` (< 100: a computed downhole card distorts), ``not_closed`` (end far from
+    start), ``stroke_mismatch`` (more than 15 % off the well's stroke),
+    ``load_offset_suspected`` (loads shifted: see below), ``load_scale_suspected`` (loads in
+    another unit than declared). ``stroke_length`` [m] and ``static_load_max`` [N] (the well's
+    F_smax = W_rf + Fo): the well's, one for all cards or one per card (None, 0 or NaN where
+    none is known: such cards are not flagged by the checks that need them).
+
+    The load checks against the well rest on what any pumping card does. On the downstroke the
+    rods carry their buoyant weight less dynamics and friction, so a card's lowest load stays
+    below F_smax (simulated cards of all 16 conditions: at most 0.98 F_smax), and its peak
+    stays within 2.2 F_smax with a free plunger, 3.5 F_smax with a stuck one stretching the
+    rods over the stroke. A card whose lowest load is above 1.5 F_smax or whose peak is above
+    4 F_smax is off: by an offset if its span is one a pumping card can have (up to 1.5 F_smax),
+    by a scale if its span grew with its level (N sent as lbf: x4.45, as kgf: x9.81). Too
+    light: a peak under F_smax / 300 is kN sent as N (or klbf as N); a parted rod still hangs
+    the rods above its break, 0.01 F_smax and more even parted in the string's top tenth.
+    Smaller factors (lbf or kgf sent as N: / 4.45, / 9.81) are not flagged: such a card is
+    what a rod parted part-way down draws. A minimum load below zero is an offset whatever the
+    well."""
     x, f, n = cards.position, cards.load, cards.lengths
     starts = cards.starts
     last = starts + n - 1
@@ -344,6 +489,8 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     span_x, span_f = high_x - low_x, high_f - low_f
     stroke = np.asarray(np.nan if stroke_length is None else stroke_length, dtype=float)
     stroke = np.where(stroke > 0, stroke, np.nan)  # None, 0 or NaN: none to compare with, never flagged
+    static_max = np.asarray(np.nan if static_load_max is None else static_load_max, dtype=float)
+    static_max = np.where(static_max > 0, static_max, np.nan)
     # a closed card's last point is about one step from its first (mean step of the unit square)
     steps = np.zeros(x.size)  # the step after each sample; none after the last one
     steps[:-1] = step_length((x[1:] - x[:-1]) / np.repeat(span_x, n)[:-1],
@@ -351,13 +498,17 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     steps[last] = 0.0  # the step from one card to the next
     step = np.add.reduceat(steps, starts) / (n - 1)
     gap = step_length((x[last] - x[starts]) / span_x, (f[last] - f[starts]) / span_f)
-    flags = {
+    # NaN (a card of no known well) fails the comparisons: not flagged
+    heavy = (low_f > 1.5 * static_max) | (high_f > 4 * static_max)
+    scaled = (heavy & (span_f > 1.5 * static_max)) | (high_f < static_max / 300)
+    flags = {name: raised for name, raised in cards.corrections.items() if raised.any()}
+    flags.update({
         "few_points": n < 100,
         "not_closed": gap > np.maximum(5 * step, 0.05),
-        # NaN (a card of no known well) fails the comparison: not flagged
         "stroke_mismatch": np.abs(span_x / stroke - 1) > 0.15,
-        "load_offset_suspected": low_f < 0,
-    }
+        "load_offset_suspected": (low_f < 0) | (heavy & ~scaled),
+        "load_scale_suspected": scaled,
+    })
     qualities: list[list[str]] = [[] for _ in range(len(n))]
     for name, raised in flags.items():  # flags are rare: visit the cards that have one
         for i in np.flatnonzero(raised).tolist():
@@ -365,6 +516,12 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     return qualities
 
 
-def card_quality(position, load, stroke_length=None) -> list[str]:
-    """:func:`card_qualities` of one card ``position`` [m], ``load`` [N]; ``stroke_length`` [m]."""
-    return card_qualities(MeasuredCards.from_arrays([position], [load]), stroke_length)[0]
+def card_quality(position, load, stroke_length=None, static_load_max=None, time=None) -> list[str]:
+    """:func:`card_qualities` of one card ``position`` [m], ``load`` [N], ``time`` [s] as
+    :func:`measured_cards` takes it in (raising its :class:`CardError` for an unusable card);
+    ``stroke_length`` [m], ``static_load_max`` [N]."""
+    cards, (error,) = measured_cards([np.asarray(position, float)], [np.asarray(load, float)],
+                                     [None if time is None else np.asarray(time, float)])
+    if error is not None:
+        raise error
+    return card_qualities(cards, stroke_length, static_load_max)[0]

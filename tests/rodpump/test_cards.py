@@ -1,8 +1,15 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from rodpump.cards import (CardError, card_qualities, card_quality, direct_normalise, measured_cards,
+from rodpump.cards import (CardError, card_area, card_qualities, card_quality, direct_normalise, measured_cards,
                            prepare_card, prepare_cards, relative_normalise, validate_card)
+from rodpump.conditions import CONDITION_IDS
+from rodpump.dataset import measure
+from rodpump.solver import simulate_conditions
+from tests.conftest import load_example
 
 N = 200
 TAU = np.arange(N) / N
@@ -117,3 +124,158 @@ def test_each_card_has_its_own_units():
 def test_a_batch_of_only_unusable_cards():
     batch, errors = measured_cards([POSITION[:10], np.ones(N)], [LOAD[:10], LOAD])
     assert [e.field for e in errors] == ["position", "position"] and len(batch) == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Intake checks that real card streams need: each on real cards (the Chinese field's development
+# cards, the US well 6679658) and on simulated ones
+
+FIELD = Path(__file__).resolve().parents[2] / "data" / "field"
+INCH, POUND = 0.0254, 4.4482216152605
+NEW_FLAGS = {"padded", "reversed", "position_inverted", "counter_clockwise", "load_scale_suspected"}
+
+
+@pytest.fixture(scope="module")
+def field_cards():
+    """The development cards in SI: (index, label, position [m], load [N])."""
+    lines = (FIELD / "oilfield_cards_dev.jsonl").read_text().splitlines()
+    return [(c["index"], c["label"], np.array(c["position_m"]), 1e3 * np.array(c["load_kn"]))
+            for c in map(json.loads, lines)]
+
+
+def _field_card(cards, label, length=200):
+    return next((x, f) for _, lab, x, f in cards if lab == label and x.size == length)
+
+
+@pytest.fixture(scope="module")
+def simulated_wells():
+    """Cards of all 16 conditions (400 samples from bottom dead centre) of two wells: the seed's
+    well 1# (belt unit, carbon fibre over steel) and the RP 11L example (beam unit, steel)."""
+    wells = [load_example("seed_well_01"), load_example("rp11l_example")]
+    return [(well, simulate_conditions(well, CONDITION_IDS, 0.5, seed=2, points=400)) for well in wells]
+
+
+@pytest.fixture(scope="module")
+def simulated(simulated_wells):
+    """A normal card of seed well 1# and its well."""
+    well, r = simulated_wells[0]
+    return r.position[0], r.load[0], well
+
+
+def _static_max(well):
+    return well.buoyant_rod_weight + well.fluid_load
+
+
+def _checked(position, load, time=None, **well):
+    """One card through the intake: (the card as put right, its flags)."""
+    cards, (error,) = measured_cards([position], [load], [time])
+    assert error is None
+    return cards, card_qualities(cards, **well)[0]
+
+
+def test_padded_cards_are_trimmed(field_cards, simulated):
+    x, f = _field_card(field_cards, "PUMP_DOWN_BANG", 250)  # 200 samples padded with 50 (0, 0)
+    assert np.all(x[200:] == 0) and np.all(f[200:] == 0)
+    cards, flags = _checked(x, f)
+    assert flags == ["padded"] and list(cards.lengths) == [200]
+    assert np.array_equal(cards.position, x[:200]) and np.array_equal(cards.load, f[:200])
+    x, f, _ = simulated
+    padded_x, padded_f = np.r_[np.zeros(3), x, np.zeros(60)], np.r_[np.zeros(3), f, np.zeros(60)]
+    times = np.arange(padded_x.size) * 0.02
+    cards, flags = _checked(padded_x, padded_f, times)
+    assert flags == ["padded"] and np.array_equal(cards.load, f) and np.array_equal(cards.time[0], times[3:403])
+    # the features see the stroke alone
+    px, pf = prepare_cards(cards)
+    alone_x, alone_f = prepare_card(x, f, times[3:403])
+    assert np.allclose(px[0], alone_x) and np.allclose(pf[0], alone_f)
+    # a card padded to fewer than 40 real points is refused
+    with pytest.raises(CardError, match="padding"):
+        validate_card(np.r_[x[::20], np.zeros(40)], np.r_[f[::20], np.zeros(40)])
+
+
+def test_real_zero_samples_are_not_padding(field_cards):
+    """A heavy-oil card unloads to zero and a parted rod's hangs at zero: they reach bottom dead
+    centre at (0, 0) as real samples, which stay."""
+    for index in (278, 301, 320, 590):
+        x, f = next((x, f) for i, _, x, f in field_cards if i == index)
+        assert (x[-1], f[-1]) == (0, 0)
+        cards, flags = _checked(x, f)
+        assert "padded" not in flags and cards.lengths[0] == x.size
+
+
+def test_reversed_cards_are_put_in_time_order(simulated):
+    well = json.loads((FIELD / "well_6679658.json").read_text())
+    x, f = INCH * np.array(well["cardData"]["Position"]), POUND * np.array(well["cardData"]["Load"])
+    assert card_area(x, f) < 0  # the vendor stores it backwards
+    cards, flags = _checked(x, f)
+    assert flags == ["reversed"]
+    assert np.array_equal(cards.position, x[::-1]) and np.array_equal(cards.load, f[::-1])
+    assert cards.signed_area()[0] > 0.5 * np.ptp(x) * np.ptp(f)
+    x, f, _ = simulated
+    cards, flags = _checked(x[::-1], f[::-1])
+    assert flags == ["reversed"] and np.array_equal(cards.load, f)
+    # sample times are the order: a timed card is never reversed, only flagged
+    times = np.arange(x.size) * 0.02
+    cards, flags = _checked(x[::-1], f[::-1], times)
+    assert flags == ["counter_clockwise"] and np.array_equal(cards.load, f[::-1])
+
+
+@pytest.mark.parametrize("label", ["ROD_BROKEN", "OIL_TO_DENSE", "DOUBLE_VALVE_LEAKAGE"])
+def test_near_line_cards_are_not_reversed(field_cards, label):
+    """Cards that enclose next to nothing (a parted rod, heavy oil's figure-eights, leaking valves)
+    keep their order however their loop turns."""
+    for _, lab, x, f in field_cards:
+        if lab == label:
+            assert "reversed" not in _checked(x, f)[1]
+
+
+def test_inverted_position_is_negated(field_cards, simulated):
+    for x, f in (_field_card(field_cards, "REGULAR_WORK"), simulated[:2]):
+        cards, flags = _checked(-x, f)
+        assert flags == ["position_inverted"] and np.array_equal(cards.position, x)
+        # measured from the top of the stroke (x - S) it runs clockwise: right as it is
+        cards, flags = _checked(x - x.max(), f)
+        assert not NEW_FLAGS & set(flags)
+        assert np.allclose(prepare_cards(cards)[0], prepare_card(x, f)[0])
+
+
+def test_wrong_load_unit_and_offset_against_the_well(field_cards, simulated):
+    # the field's wells are not known: a well of about the same static loads (F_smax 51 kN) stands in
+    x, f = _field_card(field_cards, "REGULAR_WORK")
+    field_well = load_example("seed_well_21")
+    sim_x, sim_f, sim_well = simulated
+    for x, f, well in ((x, f, field_well), (sim_x, sim_f, sim_well)):
+        known = {"stroke_length": np.ptp(x), "static_load_max": _static_max(well)}
+        assert not NEW_FLAGS & set(_checked(x, f, **known)[1])
+        assert "load_offset_suspected" not in _checked(x, f, **known)[1]
+        assert "load_scale_suspected" in _checked(x, f / 1e3, **known)[1]  # kN sent as N
+        assert "load_scale_suspected" in _checked(x, f * 9.80665, **known)[1]  # N sent as kgf
+        offset = _checked(x, f + 300e3, **known)[1]
+        assert "load_offset_suspected" in offset and "load_scale_suspected" not in offset
+        # no well to compare with: nothing to flag
+        assert _checked(x, f / 1e3)[1] == [] and _checked(x, f + 300e3)[1] == []
+
+
+def test_the_development_cards_flags(field_cards):
+    """Over all 596 development cards: every card padded with 50 (0, 0) samples is trimmed, none
+    other; none is reversed or has its position inverted (the field stores them in time order)."""
+    batch, errors = measured_cards([x for *_, x, _ in field_cards], [f for *_, f in field_cards])
+    assert errors == [None] * len(field_cards)
+    flags = card_qualities(batch)
+    padded = {i for (i, _, x, f), q in zip(field_cards, flags) if "padded" in q}
+    assert padded == {i for i, _, x, f in field_cards if x.size == 250 and not np.any(x[200:]) and not np.any(f[200:])}
+    assert len(padded) == 68
+    assert sum(bool({"reversed", "position_inverted", "counter_clockwise"} & set(q)) for q in flags) == 0
+    assert all(not NEW_FLAGS & set(q) for (_, label, *_), q in zip(field_cards, flags) if label == "REGULAR_WORK")
+
+
+def test_simulated_forward_cards_raise_no_new_flag(simulated_wells):
+    """The false-positive guard: forward cards of all 16 conditions, as they are and as a
+    controller reports them (noise, ripple, random start, partial strokes), against their well."""
+    for seed, (well, r) in enumerate(simulated_wells):
+        positions, loads = measure(r.position, r.load, well.fluid_load, _static_max(well), np.random.default_rng(seed))
+        batch, errors = measured_cards([*r.position, *positions], [*r.load, *loads])
+        assert errors == [None] * 2 * len(CONDITION_IDS)
+        flags = card_qualities(batch, well.stroke_length, _static_max(well))
+        for cid, q in zip(2 * CONDITION_IDS, flags):
+            assert not NEW_FLAGS & set(q), (cid, q)
