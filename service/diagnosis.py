@@ -49,8 +49,12 @@ class CheckedCards:
 def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: list[datetime]
                 ) -> tuple[CheckedCards, list[ApiError | None]]:
     """Validate all ``cards`` at once (a CardError becomes a 422 naming the field), convert them
-    to SI, prepare and flag the usable ones; ``wells`` maps each card's well id to its Well.
-    Returns those and, per card, None or its error."""
+    to SI, put right what their samples show to be wrong (padding, reverse time order, a negated
+    position: :func:`rodpump.cards.measured_cards`), prepare and flag the usable ones, each
+    against its own well's stroke and static loads; ``wells`` maps each card's well id to its
+    Well. Returns those and, per card, None or its error. The cards stored are the ones put
+    right: the history, the production inversion and the well's calibration see the stroke as
+    it happened."""
     measured, card_errors = measured_cards(
         [c.position for c in cards], [c.load for c in cards], [c.time for c in cards],
         np.array([POSITION_FACTORS[c.position_unit] for c in cards]),
@@ -63,13 +67,16 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
         stamp = cards[k].measured_at or received[k]
         stamps.append(stamp.replace(tzinfo=timezone.utc) if stamp.tzinfo is None else stamp)
     usable_wells = [well_ids[k] for k in usable]
-    strokes = np.array([np.nan if w is None else wells[w].stroke_length for w in usable_wells])
+    # each well's stroke [m] and F_smax [N] (rods' buoyant weight + fluid load), once per well
+    known = {w: (wells[w].stroke_length, wells[w].buoyant_rod_weight + wells[w].fluid_load)
+             for w in dict.fromkeys(usable_wells) if w is not None}
+    strokes, static_max = np.array([known.get(w, (np.nan, np.nan)) for w in usable_wells]).reshape(-1, 2).T
     position, load = prepare_cards(measured, PREPARED_POINTS) if usable else (np.empty((0, PREPARED_POINTS)),) * 2
     new_ids = iter(_new_card_ids(sum(not cards[k].card_id for k in usable)))
     checked = CheckedCards(
         card_ids=[cards[k].card_id or next(new_ids) for k in usable], well_ids=usable_wells, measured=measured,
         measured_at=stamps, received=[received[k] for k in usable], position=position, load=load,
-        quality=card_qualities(measured, strokes) if usable else [],
+        quality=card_qualities(measured, strokes, static_max) if usable else [],
     )
     return checked, errors
 

@@ -17,7 +17,7 @@ from rodpump.conditions import CONDITION_IDS
 from rodpump.solver import simulate_conditions
 from rodpump.wells import well_from_dict, well_to_dict
 from service import store
-from service.diagnosis import classify
+from service.diagnosis import check_cards, classify
 from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
@@ -416,3 +416,39 @@ def test_new_cards_of_known_wells_cost_one_round_trip_and_a_put_applies_at_once(
     assert isinstance(post("cached-none")[0][0], NotFound)  # an unknown well is looked up every time
     store.put_well(redis, "cached-none", well)
     assert post("cached-none")[0][0]["stored"]
+
+
+FIELD = Path(__file__).resolve().parents[2] / "data" / "field"
+
+
+def test_intake_puts_real_card_streams_right():
+    """check_cards, as SCADA posts cards: padded, reversed and sign-inverted cards are put right
+    (the cards it hands on to be stored are the strokes as they happened, which the history, the
+    production inversion and the calibration read), cards in the wrong unit or offset against
+    their well flagged; a field card padded with (0, 0) and the US well's card stored backwards,
+    of no registered well, too."""
+    well = load_example("seed_well_01")
+    r = simulate_conditions(well, ["normal"], 0.6, points=200)
+    x, f = r.position[0], r.load[0]
+    field = [json.loads(line) for line in (FIELD / "oilfield_cards_dev.jsonl").read_text().splitlines()]
+    padded = next(c for c in field if c["label"] == "PUMP_DOWN_BANG")
+    us = json.loads((FIELD / "well_6679658.json").read_text())["cardData"]
+    cards = {
+        "normal": CardIn(position=x.tolist(), load=f.tolist()),
+        "padded": CardIn(position=[*x, *[0.0] * 50], load=[*f, *[0.0] * 50]),
+        "reversed": CardIn(position=x[::-1].tolist(), load=f[::-1].tolist()),
+        "position_inverted": CardIn(position=(-x).tolist(), load=f.tolist()),
+        "load_scale_suspected": CardIn(position=x.tolist(), load=(f / 1e3).tolist()),  # kN sent as N
+        "load_offset_suspected": CardIn(position=x.tolist(), load=(f + 300e3).tolist()),
+    }
+    posted = [*cards.values(), CardIn(position=padded["position_m"], load=padded["load_kn"], load_unit="kN"),
+              CardIn(position=us["Position"], position_unit="in", load=us["Load"], load_unit="lbf")]
+    now = datetime.now(timezone.utc)
+    checked, errors = check_cards(posted, ["w1"] * len(cards) + [None, None], {"w1": well}, [now] * len(posted))
+    assert errors == [None] * len(posted)
+    assert dict(zip(cards, checked.quality)) == {name: [] if name == "normal" else [name] for name in cards}
+    assert checked.quality[-2:] == [["padded"], ["reversed"]]
+    for k in (1, 2, 3):  # as stored
+        position, load, _ = checked.measured.card(k)
+        assert np.array_equal(position, x) and np.array_equal(load, f)
+    assert np.allclose(checked.load[1:4], checked.load[0]) and checked.measured.lengths[-2] == 200
