@@ -198,7 +198,8 @@ def fit_confidence(train_features: np.ndarray, train_labels: np.ndarray, held_fe
                    held_probabilities: np.ndarray, held_labels: np.ndarray, bins: int = 10,
                    quantile: float = OOD_QUANTILE) -> tuple[dict, dict]:
     """A trained model's calibration and out-of-distribution parameters, as its ``meta.json``
-    keeps them (``calibration``, ``ood``): the temperature fitted on held-out simulated cards
+    keeps them (``probability_calibration``, ``ood``; ``calibration`` is the operating point
+    fitted to a well's cards, rodpump.calibration): the temperature fitted on held-out simulated cards
     (their features ``held_features``, the model's probabilities of them as it serves them,
     ``held_probabilities``, and their true classes), with the ECE and NLL before and after; the
     distance fitted on the training cards and its threshold the ``quantile`` of the held-out

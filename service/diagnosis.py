@@ -8,12 +8,14 @@ import os
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
+from typing import NamedTuple
 
 import numpy as np
 
 from rodpump.analysis import card_analyses
 from rodpump.cards import MeasuredCards, card_qualities, measured_cards, prepare_cards
 from rodpump.conditions import CONDITION_IDS, condition
+from rodpump.confidence import UNCERTAIN, UNCERTAIN_NAME, calibrated_probabilities, ood_scores, top_candidates, uncertain
 from rodpump.features import card_features
 from rodpump.wells import UNITS
 
@@ -96,11 +98,27 @@ def _groups(keys: list) -> dict:
     return rows
 
 
-def classify(models: list, cards: CheckedCards) -> list:
-    """Each card's (condition, probabilities) by its model (``models``, one per card: a
-    LoadedModel, or the ApiError that keeps its well from being served, which becomes the card's
-    answer). One feature matrix per feature set (each card with its own well's static loads)
-    and one ONNX call per model; a model that fails fails its own cards only."""
+class Answer(NamedTuple):
+    """A card's answer by its model: the condition id (or ``uncertain``), the calibrated
+    probabilities of all classes, the likeliest few [{condition, probability}] and the card's
+    out-of-distribution score (None for a model without one)."""
+
+    condition: str
+    probabilities: dict
+    candidates: list
+    ood_score: float | None
+
+
+def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, ood_scale: float = 1.0) -> list:
+    """Each card's :class:`Answer` by its model (``models``, one per card: a LoadedModel, or the
+    ApiError that keeps its well from being served, which becomes the card's answer). One
+    feature matrix per feature set (each card with its own well's static loads) and one ONNX
+    call per model; a model that fails fails its own cards only.
+
+    The probabilities are calibrated by the model's temperature; a card is answered ``uncertain``
+    (rodpump.confidence) when its top probability is below ``min_probability`` or its
+    out-of-distribution score above the model's threshold times ``ood_scale`` (models trained
+    before they had these: temperature 1, no distance check)."""
     out: list = [m if isinstance(m, ApiError) else None for m in models]
     served = [k for k, m in enumerate(models) if not isinstance(m, ApiError)]
 
@@ -122,8 +140,18 @@ def classify(models: list, cards: CheckedCards) -> list:
                     out[rows[j]] = ApiError(503, "model_failed", f"model {model.name}/{model.version} failed: {exc}")
                 continue
             classes = model.meta.get("classes", list(CONDITION_IDS))
-            for j, label, row in zip(members, labels.tolist(), np.round(probabilities.astype(float), 5).tolist()):
-                out[rows[j]] = (classes[label], dict(zip(classes, row)))
+            probabilities = calibrated_probabilities(probabilities, model.temperature)
+            ood = model.ood
+            scores = None if ood is None else ood_scores(features[members], ood)
+            abstain = uncertain(probabilities, scores, min_probability,
+                                None if ood is None else ood["threshold"] * ood_scale).tolist()
+            top = top_candidates(probabilities).tolist()
+            rounded = np.round(probabilities, 5).tolist()
+            score_list = [None] * len(members) if scores is None else \
+                np.round(np.minimum(scores, np.finfo(float).max), 4).tolist()  # JSON has no infinity
+            for j, label, row, best, away, score in zip(members, labels.tolist(), rounded, top, abstain, score_list):
+                out[rows[j]] = Answer(UNCERTAIN if away else classes[label], dict(zip(classes, row)),
+                                      [{"condition": classes[c], "probability": row[c]} for c in best], score)
     return out
 
 
@@ -154,7 +182,7 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
         if isinstance(result, ApiError):
             out.append(None)
             continue
-        condition_id, probabilities = result
+        condition_id, probabilities, candidates, ood_score = result
         span = slice(starts[k], starts[k] + lengths[k])
         measured_at, received = cards.measured_at[k], cards.received[k]
         received_at = iso_utc(received)  # a card without its own time stamp is measured when received
@@ -162,8 +190,10 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             "card_id": cards.card_ids[k],
             "well_id": cards.well_ids[k],
             "condition": condition_id,
-            "condition_name": condition(condition_id).name,
+            "condition_name": UNCERTAIN_NAME if condition_id == UNCERTAIN else condition(condition_id).name,
             "probabilities": probabilities,
+            "candidates": candidates,
+            "ood_score": ood_score,
             "model": models[k].label,
             "feature_set": models[k].meta["feature_set"],
             "quality": cards.quality[k],

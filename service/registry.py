@@ -12,12 +12,14 @@ import logging
 import os
 import threading
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
 
 from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError
+from rodpump.confidence import ood_from_meta
 from rodpump.features import FEATURE_VERSION
 
 from .errors import ApiError
@@ -36,6 +38,19 @@ class LoadedModel:
     def label(self) -> str:
         """How a diagnosis names the model: the well model's version, or ``fleet``."""
         return "fleet" if self.name == FLEET else self.version
+
+    @cached_property
+    def temperature(self) -> float:
+        """The calibration temperature of the model's probabilities (1 for a model trained before
+        it had one: its probabilities served as they come)."""
+        calibration = self.meta.get("probability_calibration") or {}
+        return float(calibration.get("temperature", 1.0)) if calibration.get("method") == "temperature" else 1.0
+
+    @cached_property
+    def ood(self) -> dict | None:
+        """The out-of-distribution score's parameters as arrays (rodpump.confidence.ood_scores),
+        made once per loaded version; None for a model trained before it had them."""
+        return ood_from_meta(self.meta.get("ood"))
 
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         labels, probabilities = self.session.run(

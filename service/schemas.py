@@ -103,12 +103,22 @@ class CardBatch(BaseModel):
     cards: list[BatchCardIn] = Field(min_length=1)
 
 
+class Candidate(BaseModel):
+    condition: ConditionId
+    probability: float
+
+
 class Diagnosis(BaseModel):
     card_id: str | None
     well_id: str | None
-    condition: str
+    condition: str = Field(description="one of the 16 condition ids, or `uncertain` when the card is far from "
+                           "anything the model was trained on or no condition is likely enough")
     condition_name: str
-    probabilities: dict[str, float]
+    probabilities: dict[str, float] = Field(description="all 16, calibrated")
+    candidates: list[Candidate] = Field(default_factory=list, description="the three likeliest conditions, "
+                                        "likeliest first (in every answer, uncertain or not)")
+    ood_score: float | None = Field(None, description="the card's distance to the model's training cards "
+                                    "(Mahalanobis, to the nearest condition's centroid); null for a model without one")
     model: str
     feature_set: str
     quality: list[str]

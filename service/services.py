@@ -13,6 +13,7 @@ import numpy as np
 from redis import Redis
 
 from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
+from rodpump.confidence import UNCERTAIN
 from rodpump.wells import well_from_dict
 
 from . import card_store, diagnosis, store
@@ -255,7 +256,7 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list,
     todo = [i for i, error in zip(fresh, errors) if error is None]
     models = _models(registry, dict.fromkeys(items[i][0] for i in todo))
     card_models = [models[items[i][0]] for i in todo]
-    classified = diagnosis.classify(card_models, checked)
+    classified = diagnosis.classify(card_models, checked, settings.min_probability, settings.ood_threshold_scale)
     quantities = diagnosis.analyses(checked, wells)
     records = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
     for i, outcome in zip(todo, classified):
@@ -306,11 +307,19 @@ def start_production(redis, settings, well_id: str, card_id: str, metrics) -> st
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
     job = enqueue(redis, settings, "invert", "worker.jobs.invert_production", stored.as_dict()["well"],
-                  record["card"], record["condition"], kind="production", timeout=settings.invert_timeout_s,
+                  record["card"], diagnosed_condition(record), kind="production", timeout=settings.invert_timeout_s,
                   meta={"well_id": well_id, "card_id": card_id})
     metrics.jobs_enqueued.labels(queue="invert").inc()
     card_store.update(redis, well_id, card_id, {"production_job_id": job.id})
     return job.id
+
+
+def diagnosed_condition(record: dict) -> str:
+    """The condition a card's production inversion fits: its diagnosis, or, for an ``uncertain``
+    answer, its likeliest candidate (the inversion needs a fault to fit; its result says which)."""
+    if record["condition"] == UNCERTAIN and record.get("candidates"):
+        return record["candidates"][0]["condition"]
+    return record["condition"]
 
 
 def _production(redis, record: dict) -> dict | None:
@@ -349,7 +358,7 @@ def card_plot(redis, well_id: str, card_id: str) -> bytes:
     from rodpump import plots  # noqa: PLC0415 - matplotlib only when a plot is asked for
 
     record = card_detail(redis, well_id, card_id)
-    probability = record["probabilities"][record["condition"]]
+    probability = record["probabilities"][diagnosed_condition(record)]  # an uncertain card's: its top candidate's
     title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
     position = np.asarray(record["card"]["position_m"])
     overlay = None

@@ -28,6 +28,12 @@ class Settings(BaseSettings):
         1.0, ge=0, description="how long the card intake reuses a well's parameters read from Redis [s]: a PUT "
         "applies at once on the API process that took it, within this time on the others; 0: read for every batch")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch")
+    min_probability: float = Field(
+        0.4, ge=0, le=1, description="a card whose top calibrated probability is below this is answered "
+        "`uncertain` with its candidates")
+    ood_threshold_scale: float = Field(
+        1.0, gt=0, description="a card whose out-of-distribution score is above its model's threshold times this "
+        "is answered `uncertain`; larger answers more far cards")
     calibration_cards: int = Field(
         16, ge=0, le=200, description="newest stored cards a training job fits the well's operating point to "
         "(rodpump.calibration); 0: train at the registered parameters")

@@ -110,7 +110,7 @@ def train_and_store(
         "validation_set": {"cards": int(len(y_valid)), "seed": seed + 7919, "spread": 1.5},
         "validation": best["metrics"],
         "export_check": check,
-        "calibration": calibration,
+        "probability_calibration": calibration,
         "ood": ood | {"feature_set": best["feature_set"]},
         "candidates": [summary(c) for c in candidates],
         "well": None if well is None else well_to_dict(well),

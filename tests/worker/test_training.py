@@ -36,7 +36,7 @@ def test_training_run_stores_an_active_version(data, tmp_path):
     assert meta["feature_set"] in ("ifd", "icm") and len(meta["candidates"]) == 4
     assert meta["validation"]["accuracy"] == max(c["validation_accuracy"] for c in meta["candidates"])
     # calibrated on the validation cards, with a distance to the training cards for the service
-    calibration, ood = meta["calibration"], meta["ood"]
+    calibration, ood = meta["probability_calibration"], meta["ood"]
     assert calibration["method"] == "temperature" and calibration["temperature"] == result["temperature"] > 0
     assert calibration["cards"] == meta["validation_set"]["cards"]
     assert calibration["nll_after"] <= calibration["nll_before"] + 1e-9
