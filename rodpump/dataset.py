@@ -26,9 +26,47 @@ OPERATING_POINT_SPREAD: dict[str, float] = {
     "speed": 0.05, "stroke": 0.03, "submergence": 0.2, "fluid_density": 0.03, "damping": 0.3, "pump_depth": 0.02,
 }
 
-#: Measurement error of a load cell and its controller: white load noise (fraction of Fo), offset
-#: (fraction of F_smax), gain error (fraction), the number of samples per card.
-MEASUREMENT_ERROR: dict[str, float] = {"noise": 0.005, "offset": 0.02, "gain": 0.02, "points_min": 100, "points_max": 400}
+#: Measurement model of a load cell, a position sensor and their controller, as real controllers
+#: record cards (issue 12; ranges calibrated on the development field cards' roughness spectrum
+#: and load resolution, not their labels). Ranges are drawn per card, ``log`` ones log-uniformly:
+#: - ``noise``: white load noise [fraction of Fo];
+#: - ``ripple``: band-limited load ripple between the ``ripple_band`` harmonics of the stroke,
+#:   amplitude falling as 1/k (structure and load-cell vibration) [RMS, fraction of Fo];
+#: - ``load_step``: the controller's load resolution [fraction of Fo], for a share
+#:   ``quantised`` of the cards (the field's stair-stepped cards: 0.1 kN on 6-40 kN spans);
+#: - ``position_step`` [fraction of the stroke], position resolution (the field's 1 cm);
+#: - ``position_noise`` [fraction of the stroke];
+#: - ``offset`` [fraction of F_smax] and ``gain`` [fraction] of the load cell's calibration;
+#: - ``points_min``, ``points_max``: samples per card;
+#: - ``partial``: share of the cards that miss the last ``partial_missing`` share of the stroke.
+MEASUREMENT_ERROR: dict[str, tuple | float] = {
+    "noise": ("log", 0.002, 0.02), "ripple": ("log", 0.004, 0.03), "ripple_band": (8, 40),
+    "load_step": ("log", 0.002, 0.015), "quantised": 0.5, "position_step": ("log", 0.001, 0.005),
+    "position_noise": (0.0, 0.002), "offset": (-0.02, 0.02), "gain": (-0.03, 0.03),
+    "points_min": 100, "points_max": 400, "partial": 0.05, "partial_missing": (0.03, 0.12),
+}
+
+
+def measurement_error_at(noise: float) -> dict:
+    """:data:`MEASUREMENT_ERROR` with its white load noise drawn around a well's measured level
+    ``noise`` [fraction of Fo] (from half to twice it, within the table's own range widened 2x):
+    a well calibrated on its cards trains on the noise its controller shows."""
+    low, high = MEASUREMENT_ERROR["noise"][1:]
+    centre = float(np.clip(noise, low / 2, 2 * high))
+    return MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}
+
+
+#: No measurement error at all: what a table given to :func:`measure` leaves out is taken from here.
+PERFECT_MEASUREMENT: dict[str, tuple | float] = {
+    "noise": 0.0, "ripple": 0.0, "ripple_band": (8, 40), "load_step": 0.0, "quantised": 0.0,
+    "position_step": 0.0, "position_noise": 0.0, "offset": 0.0, "gain": 0.0,
+    "points_min": 200, "points_max": 200, "partial": 0.0, "partial_missing": 0.0,
+}
+
+#: Friction of the polished rod in the stuffing box [N], drawn uniformly per card: about 100 to
+#: 550 lbf, the allowance rod-pump design usually makes for it. It turns a parted rod's thin
+#: loop into the full rectangle that field cards show.
+STUFFING_BOX_FRICTION: tuple[float, float] = (400.0, 2500.0)
 
 PREPARED_POINTS = 200  # samples per card after preparation (features are taken on these)
 
@@ -46,6 +84,17 @@ class CardSet:
     fillage: np.ndarray
 
 
+def stuffing_box_friction(position: np.ndarray, friction: np.ndarray | float) -> np.ndarray:
+    """Load [N] (B, n) that the stuffing box's Coulomb friction ``friction`` [N] (B,) adds to the
+    polished-rod load of cards ``position`` [m] (B, n, equal time steps over a stroke): +friction
+    while the rod rises, -friction while it falls, smoothed over the turning points (tanh of
+    the velocity over a twentieth of its peak). The polished rod's motion is prescribed by the
+    unit, so a friction at the surface changes the load it reads, not the string's motion."""
+    velocity = np.roll(position, -1, axis=-1) - np.roll(position, 1, axis=-1)  # central, periodic
+    scale = 0.05 * np.max(np.abs(velocity), axis=-1, keepdims=True)
+    return np.asarray(friction, dtype=float)[..., None] * np.tanh(velocity / np.maximum(scale, 1e-12))
+
+
 def perturbation(size: int, rng: np.random.Generator, spread: float = 1.0) -> Perturbation:
     """Uniform perturbation of the operating point, ``spread`` times OPERATING_POINT_SPREAD."""
     return Perturbation(**{
@@ -54,22 +103,58 @@ def perturbation(size: int, rng: np.random.Generator, spread: float = 1.0) -> Pe
     })
 
 
+def _draw_many(rng: np.random.Generator, spec, size: int) -> np.ndarray:
+    """``size`` draws of a range (uniform), a ``("log", low, high)`` range or a constant."""
+    if np.isscalar(spec):
+        return np.full(size, float(spec))
+    if spec[0] == "log":
+        return np.exp(rng.uniform(np.log(spec[1]), np.log(spec[2]), size))
+    return rng.uniform(spec[0], spec[1], size)
+
+
+def load_ripple(rng: np.random.Generator, size: int, points: int, band: tuple[int, int]) -> np.ndarray:
+    """Band-limited ripple (size, points) of unit RMS over one stroke: harmonics ``band`` of the
+    stroke with amplitudes falling as 1/k and random phases."""
+    k = np.arange(band[0], band[1] + 1)
+    phase = rng.uniform(0, 2 * np.pi, (size, k.size))
+    t = np.arange(points) / points
+    ripple = np.einsum("bk,bkt->bt", np.ones((size, 1)) / k, np.cos(2 * np.pi * k[None, :, None] * t + phase[..., None]))
+    return ripple / np.sqrt(np.mean(ripple**2, axis=1, keepdims=True))
+
+
 def measure(position: np.ndarray, load: np.ndarray, fluid_load: float, static_load_max: float,
-            rng: np.random.Generator, error: dict[str, float] = MEASUREMENT_ERROR) -> tuple[list, list]:
-    """What a controller would report for simulated cards: gain and offset error, noise, a random
-    number of samples and a random start phase (ragged lists of arrays)."""
-    n = position.shape[0]
-    gain = 1 + rng.uniform(-error["gain"], error["gain"], n)[:, None]
-    offset = rng.uniform(-error["offset"], error["offset"], n)[:, None] * static_load_max
-    measured = load * gain + offset + rng.normal(0.0, error["noise"] * fluid_load, load.shape)
+            rng: np.random.Generator, error: dict = MEASUREMENT_ERROR) -> tuple[list, list]:
+    """What a controller would report for simulated cards ``position`` [m], ``load`` [N] (B, n)
+    of a well with fluid load ``fluid_load`` [N] and F_smax ``static_load_max`` [N]: gain and
+    offset error, white noise, ripple, position noise, the controller's resolution, a random
+    number of samples, a random start phase and now and then a partial stroke (ragged lists of
+    arrays). ``error``: :data:`MEASUREMENT_ERROR` or a table of some of its keys (the others
+    taken from :data:`PERFECT_MEASUREMENT`)."""
+    error = PERFECT_MEASUREMENT | dict(error)
+    n, samples = position.shape
+    draw = lambda spec: _draw_many(rng, spec, n)  # noqa: E731
+    # what the load cell feeds the controller: calibration error and vibration, smooth in time
+    felt = load * (1 + draw(error["gain"]))[:, None] + (draw(error["offset"]) * static_load_max)[:, None]
+    felt = felt + load_ripple(rng, n, samples, error["ripple_band"]) * (draw(error["ripple"]) * fluid_load)[:, None]
+    # what the controller records at its own sample times: noise and its resolution
+    noise, position_noise = draw(error["noise"]) * fluid_load, draw(error["position_noise"])
+    quantised = rng.uniform(0, 1, n) < error["quantised"]
+    load_step, position_step = draw(error["load_step"]) * fluid_load, draw(error["position_step"])
+    covered = np.where(rng.uniform(0, 1, n) < error["partial"], 1 - draw(error["partial_missing"]), 1.0)
     positions, loads = [], []
-    phase = np.arange(position.shape[1]) / position.shape[1]
+    phase = np.arange(samples) / samples
     for i in range(n):
         points = int(rng.integers(error["points_min"], error["points_max"] + 1))
-        start = rng.uniform(0, 1)
-        t = (start + np.arange(points) / points) % 1.0
-        positions.append(np.interp(t, phase, position[i], period=1.0))
-        loads.append(np.interp(t, phase, measured[i], period=1.0))
+        t = (rng.uniform(0, 1) + covered[i] * np.arange(points) / points) % 1.0
+        stroke = np.ptp(position[i])
+        x = np.interp(t, phase, position[i], period=1.0) + rng.normal(0.0, position_noise[i] * stroke, points)
+        f = np.interp(t, phase, felt[i], period=1.0) + rng.normal(0.0, noise[i], points)
+        if quantised[i] and load_step[i] > 0:
+            f = np.round(f / load_step[i]) * load_step[i]
+        if quantised[i] and position_step[i] > 0:
+            x = np.round(x / (position_step[i] * stroke)) * (position_step[i] * stroke)
+        positions.append(x)
+        loads.append(f)
     return positions, loads
 
 
@@ -91,10 +176,11 @@ def simulated_card_set(
     faults = fault_parameters(ids, severity, rng)
     result = simulate(well, faults, perturbation(len(ids), rng, spread), points=400,
                       on_stroke=(lambda done, most: on_progress(done / most)) if on_progress else None)
+    load = result.load + stuffing_box_friction(result.position, rng.uniform(*STUFFING_BOX_FRICTION, len(ids)))
     if error is None:
-        positions, loads = list(result.position), list(result.load)
+        positions, loads = list(result.position), list(load)
     else:
-        positions, loads = measure(result.position, result.load, well.fluid_load,
+        positions, loads = measure(result.position, load, well.fluid_load,
                                    well.buoyant_rod_weight + well.fluid_load, rng, error)
     prepared_position, prepared_load = prepare_cards(MeasuredCards.from_arrays(positions, loads), PREPARED_POINTS)
     return CardSet(
@@ -107,62 +193,108 @@ def simulated_card_set(
     )
 
 
-#: The fleet model's range of wells (issue 4): pump depth [m], plunger diameter [m], stroke [m],
-#: strokes per minute, rod materials (the top taper's; the bottom taper is steel sinker bars).
-FLEET_RANGES: dict[str, tuple] = {
-    "depth": (500.0, 3000.0),
-    "plunger_diameter": (0.028, 0.095),
-    "stroke": (1.2, 8.0),
-    "strokes_per_minute": (1.0, 12.0),
-    "materials": ("steel", "fibreglass", "carbon_fibre"),
-    "units": ("beam", "belt", "harmonic"),
+#: The fleet model's population of wells, as the fleets whose cards it diagnoses are (issue 12):
+#: slow, steel-rod beam wells, whose cards are near-static rectangles. Each entry is a range to
+#: draw from uniformly, ``log`` ranges log-uniformly, tuples of choices with their weights.
+#: Calibrated against the distribution statistics of the development field cards' shapes (the
+#: upstroke load swing, fullness, ripple and corner sharpness of ``bench/field.py``), never
+#: against their labels:
+#: - ``dimensionless_speed`` N/No, No = a / 4L the string's first free-fixed mode [strokes/s]
+#:   (RP 11L's abscissa): the field's stress-wave ripple peaks near the 20th harmonic of the
+#:   stroke, N/No about 0.05; RP 11L's wells run up to about 0.3;
+#: - ``fluid_load_ratio`` Fo / (S kr), the rod stretch under the fluid load over the stroke
+#:   (RP 11L's other abscissa), a draw that sets the stroke given the well;
+#: - ``fluid_to_rod_weight`` Fo / W_rf: rod strings are designed for their pump, so the fluid
+#:   load stays near the buoyant rod weight (field cards' minimum-to-peak load ratio is 0.4 to
+#:   0.8); it sets the plunger bore given the string;
+#: - ``damping`` the dimensionless nu: field cards are damped far more than a water-only
+#:   string's 0.05 (viscous oil-water mixtures, couplings, paraffin);
+#: - depths, strokes and submergences of the fields' beam wells; plunger bores of API 11AX's
+#:   sizes; rods of API 11B's sizes, 2 or 3 steel tapers (7/8 - 3/4 - 5/8 in, 1 - 7/8 - 3/4 in),
+#:   one well in ten with a fibreglass or carbon-fibre top taper.
+FLEET_POPULATION: dict[str, tuple] = {
+    "depth": (600.0, 2400.0),  # [m]
+    "stroke": (1.5, 5.5),  # [m] the range a drawn Fo / (S kr) is kept in
+    "dimensionless_speed": ("log", 0.03, 0.1),
+    "fluid_load_ratio": ("log", 0.015, 0.12),
+    "fluid_to_rod_weight": ("log", 0.2, 0.9),
+    "damping": ("log", 0.2, 0.8),
+    "submergence": (30.0, 600.0),  # [m], at most half the depth
+    "fluid_density": (850.0, 1050.0),  # [kg/m3]
+    "plunger_diameters": (0.028, 0.032, 0.038, 0.044, 0.051, 0.057, 0.070, 0.083),  # [m]
+    "rod_designs": (((0.022, 0.019, 0.016), 0.45), ((0.025, 0.022, 0.019), 0.35), ((0.022, 0.019), 0.2)),
+    "top_materials": (("steel", 0.9), ("fibreglass", 0.05), ("carbon_fibre", 0.05)),
+    "units": (("beam", 0.8), ("belt", 0.1), ("harmonic", 0.1)),
 }
-ROD_DIAMETERS = (0.019, 0.022, 0.025)  # [m]
+#: Beam units drawn for the fleet: conventional units (API 11E C) of two sizes from the built-in catalogue.
+FLEET_BEAM_UNITS = ("C-320D-256-120", "C-114D-133-54")
 MAX_ROD_STRESS = 200e6  # [Pa] rod designs above this peak static stress are redrawn
+STEEL_WAVE_SPEED = 4968.0  # [m/s] sqrt(E / rho) of steel rods (physics.md)
+
+
+def _draw(rng: np.random.Generator, spec: tuple) -> float:
+    if spec[0] == "log":
+        return float(np.exp(rng.uniform(np.log(spec[1]), np.log(spec[2]))))
+    return float(rng.uniform(*spec))
+
+
+def _choose(rng: np.random.Generator, weighted: tuple):
+    choices, weights = zip(*weighted)
+    return choices[int(rng.choice(len(choices), p=np.array(weights) / np.sum(weights)))]
 
 
 def random_well(rng: np.random.Generator) -> Well:
-    """A plausible well drawn from :data:`FLEET_RANGES`: a two-taper string whose top taper is
-    of a random material over a steel bottom, a pump speed limited so the string is not driven
-    near resonance, and a peak static stress below :data:`MAX_ROD_STRESS`."""
-    from .wells import well_from_dict  # noqa: PLC0415
+    """A plausible well of :data:`FLEET_POPULATION`: depth and rod design drawn, then the speed
+    from the dimensionless speed N/No, the plunger (the nearest API bore) from Fo / W_rf and the
+    stroke from Fo / (S kr); redrawn until its peak static rod stress is below
+    :data:`MAX_ROD_STRESS`."""
+    from .wells import GRAVITY, well_from_dict  # noqa: PLC0415
 
+    p = FLEET_POPULATION
+    bores = np.array(p["plunger_diameters"])
     for _ in range(200):
-        depth = rng.uniform(*FLEET_RANGES["depth"])
-        plunger = rng.uniform(*FLEET_RANGES["plunger_diameter"])
-        stroke = rng.uniform(*FLEET_RANGES["stroke"])
-        material = str(rng.choice(FLEET_RANGES["materials"]))
-        unit = str(rng.choice(FLEET_RANGES["units"]))
-        top_share = rng.uniform(0.5, 0.75) if material != "steel" else rng.uniform(0.3, 0.6)
-        diameter = float(rng.choice(ROD_DIAMETERS))
-        # N / N0 < 0.5 with N0 = a / 4L [1/s] (RP 11L's dimensionless speed, kept in its range)
-        n_limit = 0.5 * 60 * 4968 / (4 * depth) if material == "steel" else 0.5 * 60 * 4000 / (4 * depth)
-        spm = rng.uniform(FLEET_RANGES["strokes_per_minute"][0], min(FLEET_RANGES["strokes_per_minute"][1], n_limit))
+        depth = _draw(rng, p["depth"])
+        design = _choose(rng, p["rod_designs"])
+        material = _choose(rng, p["top_materials"])
+        shares = rng.dirichlet(np.full(len(design), 4.0))
+        wave_speed = STEEL_WAVE_SPEED if material == "steel" else 0.8 * STEEL_WAVE_SPEED
+        spm = 60 * _draw(rng, p["dimensionless_speed"]) * wave_speed / (4 * depth)
+        density = _draw(rng, p["fluid_density"])
+        submergence = min(_draw(rng, p["submergence"]), 0.5 * depth)
+        unit = _choose(rng, p["units"])
+        rods = [{"material": material if i == 0 else "steel", "diameter_m": d, "length_m": depth * s}
+                for i, (d, s) in enumerate(zip(design, shares))]
+        # the plunger from Fo / W_rf and the stroke from Fo / (S kr), with steel's E and density
+        # (a composite top taper only lightens and softens the string a little more)
+        rod_weight = sum(r["length_m"] * np.pi * r["diameter_m"] ** 2 / 4 for r in rods) * (7850 - density) * GRAVITY
+        compliance = sum(r["length_m"] / (2.06e11 * np.pi * r["diameter_m"] ** 2 / 4) for r in rods)
+        lift = density * GRAVITY * (depth - submergence) + 0.5e6  # [Pa] with a typical tubing-head pressure
+        area = _draw(rng, p["fluid_to_rod_weight"]) * rod_weight / lift
+        plunger = float(bores[np.argmin(np.abs(np.pi * bores**2 / 4 - area))])
+        fluid_load = np.pi * plunger**2 / 4 * lift
+        stroke = float(np.clip(fluid_load * compliance / _draw(rng, p["fluid_load_ratio"]), *p["stroke"]))
         data = {
             "name": "fleet-random",
-            "pumping_unit": ({"type": "beam", "designation": "C-320D-256-120"} if unit == "beam"
+            "pumping_unit": ({"type": "beam", "designation": str(rng.choice(FLEET_BEAM_UNITS))} if unit == "beam"
                              else {"type": "belt", "sprocket_radius_m": min(0.5, 0.2 * stroke)} if unit == "belt"
                              else {"type": "harmonic"}),
             "stroke_length_m": stroke,
-            "strokes_per_minute": spm,
-            "rod_string": [
-                {"material": material, "diameter_m": diameter, "length_m": depth * top_share},
-                {"material": "steel", "diameter_m": max(diameter, 0.022), "length_m": depth * (1 - top_share)},
-            ],
+            "strokes_per_minute": float(np.clip(spm, 0.8, 12.0)),
+            "rod_string": rods,
             "pump": {"plunger_diameter_m": plunger, "depth_m": depth},
             "tubing": {"inner_diameter_mm": 76 if plunger > 0.06 else 62},
-            "fluid": {"density_kg_m3": rng.uniform(850, 1050)},
-            "submergence_m": rng.uniform(50, min(800, 0.5 * depth)),
-            "damping": rng.uniform(0.05, 0.2),
+            "fluid": {"density_kg_m3": density},
+            "submergence_m": submergence,
+            "damping": _draw(rng, p["damping"]),
         }
         try:
             well = well_from_dict(data)
         except ValueError:
             continue
-        top_area = np.pi * diameter**2 / 4
+        top_area = np.pi * design[0] ** 2 / 4
         if (well.buoyant_rod_weight + well.fluid_load) / top_area < MAX_ROD_STRESS:
             return well
-    raise RuntimeError("no plausible well found in FLEET_RANGES")
+    raise RuntimeError("no plausible well found in FLEET_POPULATION")
 
 
 def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.0,

@@ -10,7 +10,8 @@ Feature sets:
 - ``fd``, ``cm``, ``fcc``: Fourier descriptors, curve (Hu) moments and Freeman chain code of the
   directly normalised card (Eqs. 30-31): shape only, no well parameters; the fleet model's.
 - ``shape``: all of the directly normalised card at once (FD, CM, its outline in position bins
-  and its roughness): the richest description that needs no well parameters.
+  and its roughness) and the minimum-to-peak load ratio: the richest description that needs no
+  well parameters.
 - ``ifd``, ``icm``, ``ifcc``: the same of the relatively normalised card (Eqs. 32-34, using the
   well's static loads), plus K1 and K2 (Eq. 35), where the card sits (mean, spread and range of
   the relative load), its roughness (burrs) and its outline in 8 position bins per stroke half:
@@ -25,7 +26,7 @@ import numpy as np
 
 from .cards import interp_rows, relative_normalise, step_length, unit_normalise
 
-FEATURE_VERSION = "2"  # 2: roughness above 45 harmonics as well
+FEATURE_VERSION = "3"  # 2: roughness above 45 harmonics as well; 3: the load ratio in ``shape``
 FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
 IMPROVED = ("ifd", "icm", "ifcc")
 HARMONICS = 12  # Fourier descriptors: harmonics +-2 .. +-12 and -1, over |Z_1|
@@ -257,6 +258,14 @@ def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
     return np.where(filled, out, fill)
 
 
+def load_ratio(load: np.ndarray) -> np.ndarray:
+    """Minimum over peak load of each card (B, 1) [-] (RP 11L's MPRL / PPRL), clipped to -1..1:
+    a ratio of loads, so it needs no unit and no well data, yet it tells a parted rod or a lost
+    fluid load (high ratio: a thin band of load) from a pumping card, whose shape alone does not."""
+    low, high = load.min(axis=1), load.max(axis=1)
+    return np.clip(low / np.where(np.abs(high) > 0, high, 1.0), -1.0, 1.0)[:, None]
+
+
 def _position_terms(y_relative: np.ndarray) -> np.ndarray:
     """Where the relatively normalised card sits (the DC term of its descriptors): mean, spread
     and range of the relative load."""
@@ -297,7 +306,7 @@ def card_features(
         y = unit_normalise(load)
         curve = _Curve(x, y)
         return np.concatenate([_fourier_descriptors(curve), curve_moments(x, y), _load_line_shares(curve),
-                               roughness(y), branch_profile(x, y)], axis=1)
+                               roughness(y), branch_profile(x, y), load_ratio(load)], axis=1)
     if static_load_min is None or fluid_load is None:
         raise ValueError(f"feature set {kind!r} needs the well's static_load_min and fluid_load")
     yr = relative_normalise(load, static_load_min, fluid_load)

@@ -32,8 +32,8 @@ FEASIBLE: dict[str, tuple[str, float, float]] = {
     "normal": ("damping", 0.3, 3.0),
     "gas_influence": ("gas_fraction", 0.0, 0.7),
     "insufficient_liquid": ("gas_fraction", 0.02, 0.9),
-    "standing_valve_leak": ("sv_leak", 0.0, 1.4),
-    "traveling_valve_leak": ("tv_leak", 0.0, 1.4),
+    "standing_valve_leak": ("sv_leak", 0.0, 1.5),
+    "traveling_valve_leak": ("tv_leak", 0.0, 1.5),
 }
 DAMPING_FACTORS = (0.7, 1.0, 1.4)  # coarse damping calibration around the well's nu
 

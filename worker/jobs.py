@@ -93,6 +93,7 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
 
     from rodpump.calibration import calibrate  # noqa: PLC0415
     from rodpump.calibration import registered as registered_calibration  # noqa: PLC0415
+    from rodpump.dataset import measurement_error_at  # noqa: PLC0415
 
     from .training import train_and_store  # noqa: PLC0415
 
@@ -105,8 +106,10 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
         calibration.values["error"] = f"{type(exc).__name__}: {exc}"[:300]
     report_progress("simulating", 0.0)
     store = ModelStore(os.environ.get("MODEL_DIR", "models"))
+    noise = calibration.values.get("load_noise_share_of_fluid_load")
     result = train_and_store(
         calibration.well, store, well_id,
+        measurement_error=None if noise is None else measurement_error_at(noise),
         per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress,
         extra_meta=calibration.as_meta(),

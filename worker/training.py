@@ -34,6 +34,7 @@ def train_and_store(
     activate: bool = True,
     progress: Callable[[str, float], None] | None = None,
     card_sets=None,
+    measurement_error: dict | None = None,
     extra_meta: dict | None = None,
 ) -> dict:
     """Train every (classifier, feature set) candidate on cards simulated near ``well``'s
@@ -41,18 +42,21 @@ def train_and_store(
     wider perturbation), export it to ONNX, check the export on the whole validation set, write
     a new version to ``store`` under ``model_name`` and (optionally) activate it.
 
-    ``card_sets`` (training, validation) replaces the simulation (the fleet model brings its own).
+    ``card_sets`` (training, validation) replaces the simulation (the fleet model brings its own);
+    ``measurement_error`` replaces :data:`rodpump.dataset.MEASUREMENT_ERROR` (a well whose noise
+    level was measured on its cards).
     """
-    from rodpump.dataset import simulated_card_set  # noqa: PLC0415
+    from rodpump.dataset import MEASUREMENT_ERROR, simulated_card_set  # noqa: PLC0415
     from rodpump.features import FEATURE_VERSION, card_features  # noqa: PLC0415
     from rodpump.wells import well_to_dict  # noqa: PLC0415
 
     report = progress or (lambda stage, fraction: None)
     if card_sets is None:
         report("simulating", 0.0)
-        training = simulated_card_set(well, per_condition, seed, 1.0,
+        error = measurement_error or MEASUREMENT_ERROR
+        training = simulated_card_set(well, per_condition, seed, 1.0, error=error,
                                       on_progress=lambda f: report("simulating", 0.35 * f))
-        validation = simulated_card_set(well, validation_per_condition, seed + 7919, 1.5,
+        validation = simulated_card_set(well, validation_per_condition, seed + 7919, 1.5, error=error,
                                         on_progress=lambda f: report("simulating", 0.35 + 0.15 * f))
     else:
         training, validation = card_sets
@@ -106,7 +110,8 @@ def train_and_store(
         "classes": list(CONDITION_IDS),
         "n_features": int(X_valid.shape[1]),
         "static_loads": static,
-        "training_set": {"cards": int(len(y_train)), "per_condition": per_condition, "seed": seed, "spread": 1.0},
+        "training_set": {"cards": int(len(y_train)), "per_condition": per_condition, "seed": seed, "spread": 1.0,
+                         "measurement_error": None if card_sets is not None else error},
         "validation_set": {"cards": int(len(y_valid)), "seed": seed + 7919, "spread": 1.5},
         "validation": best["metrics"],
         "export_check": check,

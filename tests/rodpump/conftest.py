@@ -13,8 +13,10 @@ from tests.conftest import load_example
 def classifier_data():
     """A seed well's cards (12 per condition, 6 for validation at 1.5 x spread) and their ifd features."""
     well = load_example("seed_well_01")
-    train = simulated_card_set(well, 12, seed=2)
-    valid = simulated_card_set(well, 6, seed=9, spread=1.5)
+    # a light, fixed measurement error: these tests are about the classifiers, not the field's noise
+    error = {"noise": 0.005, "offset": (-0.02, 0.02), "gain": (-0.02, 0.02), "points_min": 100, "points_max": 400}
+    train = simulated_card_set(well, 12, seed=2, error=error)
+    valid = simulated_card_set(well, 6, seed=9, spread=1.5, error=error)
     index = {c: i for i, c in enumerate(CONDITION_IDS)}
     X = card_features("ifd", train.position, train.load, well.buoyant_rod_weight, well.fluid_load)
     Xv = card_features("ifd", valid.position, valid.load, well.buoyant_rod_weight, well.fluid_load)

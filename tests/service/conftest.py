@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from redis import Redis
 
-from rodpump.dataset import measure
+from rodpump.dataset import measure, stuffing_box_friction
 from rodpump.solver import simulate_conditions
 from rodpump.wells import well_from_dict
 
@@ -164,10 +164,18 @@ def poll_job(http: httpx.Client, job_id: str, timeout: float = 120, until=("fini
 WELL_ID = "diag-1"
 
 
+# What the service tests' cards carry: the stuffing-box friction of the training sets' wells (mid
+# range), a light, fixed measurement error (these tests are about the service, not about how noisy
+# a field's controllers are), and 300 to 400 samples a card.
+TEST_CARD_FRICTION = 1500.0  # [N]
+TEST_CARD_ERROR = {"noise": 0.005, "offset": (-0.02, 0.02), "gain": (-0.02, 0.02), "points_min": 300, "points_max": 400}
+
+
 def measured_cards(well, conditions, severity=0.6, seed=3):
     result = simulate_conditions(well, conditions, severity, seed=seed, points=400)
-    positions, loads = measure(result.position, result.load, well.fluid_load,
-                               well.buoyant_rod_weight + well.fluid_load, np.random.default_rng(seed))
+    load = result.load + stuffing_box_friction(result.position, np.full(len(conditions), TEST_CARD_FRICTION))
+    positions, loads = measure(result.position, load, well.fluid_load,
+                               well.buoyant_rod_weight + well.fluid_load, np.random.default_rng(seed), TEST_CARD_ERROR)
     return [{"position": p.round(4).tolist(), "load": f.round(1).tolist()} for p, f in zip(positions, loads)]
 
 

@@ -14,6 +14,7 @@ from redis import Redis
 from redis.client import Pipeline
 
 from rodpump.conditions import CONDITION_IDS
+from rodpump.confidence import UNCERTAIN
 from rodpump.solver import simulate_conditions
 from rodpump.wells import well_from_dict, well_to_dict
 from service import store
@@ -334,7 +335,8 @@ def test_an_unservable_model_answers_its_own_cards_only(tmp_path):
     refused = ApiError(503, "model_outdated", "old features")
     r = simulate_conditions(load_example("seed_well_01"), ["normal", "rod_parting"], 0.6, points=200)
     out = classify([refused, fleet], _Cards(r.position, r.load))
-    assert out[0] is refused and out[1][0] in fleet.meta["classes"]
+    # the other card gets the fleet model's answer: one of its conditions, or uncertain
+    assert out[0] is refused and out[1][0] in [*fleet.meta["classes"], UNCERTAIN]
     assert np.isclose(sum(out[1][1].values()), 1.0, atol=1e-3)
 
 

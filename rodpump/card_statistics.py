@@ -1,0 +1,95 @@
+"""Shape statistics of cards, for comparing simulated populations with field cards.
+
+These are the distribution statistics that calibrate the simulated fleet against the field's
+cards (issue 12): what a petroleum engineer sees at a glance on a card (how flat its load lines
+are, how full and square it is, how rough), measured on cards normalised to their bounding box.
+They are not classifier features; ``bench/field.py`` prints them side by side.
+
+All functions take prepared cards (:func:`rodpump.cards.prepare_cards`: equal time steps from
+bottom dead centre) ``position`` [m] and ``load`` [N] of shape (B, n) and return (B,) arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cards import card_area, unit_normalise, upstroke_mask
+from .features import load_ratio
+
+MID_STROKE = (0.3, 0.7)  # share of the stroke whose load swing is measured
+RIPPLE_HARMONIC = 12  # ripple: what lies above this harmonic of the stroke
+CORNER = (0.1, 0.2)  # share of the stroke just after the load pick-up
+
+
+def _normalised(position, load):
+    return unit_normalise(np.atleast_2d(position)), unit_normalise(np.atleast_2d(load))
+
+
+def _branch_mean(y, mask):
+    return np.sum(np.where(mask, y, 0.0), axis=1) / np.maximum(mask.sum(axis=1), 1)
+
+
+def upstroke_load_swing(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Range of the normalised load over the middle of the upstroke [-]: near 0 on a
+    near-static card's flat upper line, large on a slanted or oscillating one."""
+    x, y = _normalised(position, load)
+    mask = upstroke_mask(x) & (x > MID_STROKE[0]) & (x < MID_STROKE[1])
+    return np.where(mask, y, -np.inf).max(axis=1) - np.where(mask, y, np.inf).min(axis=1)
+
+
+def fullness(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Enclosed area of the normalised card over its bounding box's [-]: 1 for a rectangle."""
+    x, y = _normalised(position, load)
+    return np.abs(card_area(x, y))
+
+
+def ripple(load: np.ndarray, harmonic: int = RIPPLE_HARMONIC) -> np.ndarray:
+    """RMS of the normalised load above ``harmonic`` harmonics of the stroke [-]."""
+    y = unit_normalise(np.atleast_2d(load))
+    spectrum = np.fft.rfft(y, axis=1)
+    spectrum[:, : harmonic + 1] = 0.0
+    return np.sqrt(np.mean(np.fft.irfft(spectrum, n=y.shape[1], axis=1) ** 2, axis=1))
+
+
+def ripple_spectrum(load: np.ndarray, harmonics=(4, 8, 12, 16, 24, 32, 48)) -> np.ndarray:
+    """Amplitude of the normalised load at each of ``harmonics`` [-] (B, len(harmonics)): the
+    roughness spectrum, from the stress-wave ripple (near N0 / N) to sensor noise."""
+    y = unit_normalise(np.atleast_2d(load))
+    return np.abs(np.fft.rfft(y, axis=1))[:, list(harmonics)] / y.shape[1]
+
+
+def corner_sharpness(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Mean normalised load just after the pick-up (``CORNER`` of the stroke) over the mean of
+    the middle of the upstroke [-]: about 1 for a square corner, below for a rounded one, above
+    where the load overshoots."""
+    x, y = _normalised(position, load)
+    up = upstroke_mask(x)
+    corner = _branch_mean(y, up & (x > CORNER[0]) & (x < CORNER[1]))
+    middle = _branch_mean(y, up & (x > MID_STROKE[0]) & (x < MID_STROKE[1]))
+    return corner / np.maximum(middle, 1e-9)
+
+
+def pickup_position(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Share of the stroke the polished rod has risen when the load first passes half its range
+    [-]: about Fo / (2 S kr) on a static card."""
+    x, y = _normalised(position, load)
+    above = upstroke_mask(x) & (y > 0.5)
+    return np.where(above.any(axis=1), x[np.arange(x.shape[0]), np.argmax(above, axis=1)], 1.0)
+
+
+STATISTICS = {
+    "upstroke_load_swing": upstroke_load_swing,
+    "fullness": fullness,
+    "ripple": lambda position, load: ripple(load),
+    "corner_sharpness": corner_sharpness,
+    "pickup_position": pickup_position,
+    "load_ratio": lambda position, load: load_ratio(np.atleast_2d(load))[:, 0],
+}
+
+
+def shape_statistics(position: np.ndarray, load: np.ndarray, percentiles=(10, 50, 90)) -> dict[str, list[float]]:
+    """Each of :data:`STATISTICS` over a set of cards as its ``percentiles``, and the median
+    roughness spectrum (``ripple_spectrum``)."""
+    out = {name: np.percentile(f(position, load), percentiles).round(4).tolist() for name, f in STATISTICS.items()}
+    out["ripple_spectrum"] = np.median(ripple_spectrum(load), axis=0).round(5).tolist()
+    return out

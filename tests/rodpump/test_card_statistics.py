@@ -1,0 +1,65 @@
+"""Card shape statistics on cards whose answer is known: a rectangle, an ellipse, a slanted card."""
+
+import numpy as np
+import pytest
+
+from rodpump.card_statistics import (
+    corner_sharpness,
+    fullness,
+    pickup_position,
+    ripple,
+    shape_statistics,
+    upstroke_load_swing,
+)
+
+N = 400
+
+
+def rectangle(pickup=0.02):
+    """A card from bottom dead centre: load picked up over ``pickup`` of the stroke, flat upper
+    line, dropped at the top, flat lower line; equal time steps."""
+    t = np.arange(N) / N
+    position = 0.5 * (1 - np.cos(2 * np.pi * t))
+    up = t < 0.5
+    load = np.where(up, np.clip(position / pickup, 0, 1), np.clip((position - (1 - pickup)) / pickup, 0, 1))
+    return position[None, :], 1e4 + 2e4 * load[None, :]
+
+
+def ellipse():
+    t = np.arange(N) / N
+    return 0.5 * (1 - np.cos(2 * np.pi * t))[None, :], (1e4 + 1e4 * np.sin(2 * np.pi * t))[None, :]
+
+
+def test_rectangle():
+    position, load = rectangle()
+    assert fullness(position, load)[0] == pytest.approx(0.98, abs=0.02)
+    assert upstroke_load_swing(position, load)[0] == pytest.approx(0.0, abs=1e-9)
+    assert corner_sharpness(position, load)[0] == pytest.approx(1.0, abs=1e-9)
+    assert pickup_position(position, load)[0] == pytest.approx(0.01, abs=0.005)
+
+
+def test_ellipse():
+    position, load = ellipse()
+    assert fullness(position, load)[0] == pytest.approx(np.pi / 4, rel=0.01)
+    assert corner_sharpness(position, load)[0] < 0.9
+
+
+def test_a_slanted_upper_line_swings():
+    position, load = rectangle()
+    slanted = load - 5e3 * position  # the upper line falls by a quarter of the fluid load
+    assert upstroke_load_swing(position, slanted)[0] == pytest.approx(0.4 * 5e3 / np.ptp(slanted), rel=0.05)
+
+
+def test_ripple_sees_only_the_high_harmonics():
+    position, load = ellipse()
+    t = np.arange(N) / N
+    rough = load + 0.02 * 2e4 * np.sin(2 * np.pi * 30 * t)
+    assert ripple(load)[0] == pytest.approx(0.0, abs=1e-9)
+    assert ripple(rough)[0] == pytest.approx(0.02 / np.sqrt(2) * 2e4 / np.ptp(rough), rel=0.02)
+
+
+def test_shape_statistics_summarises_a_set():
+    position, load = rectangle()
+    stats = shape_statistics(np.repeat(position, 3, axis=0), np.repeat(load, 3, axis=0))
+    assert set(stats) >= {"upstroke_load_swing", "fullness", "ripple", "corner_sharpness", "ripple_spectrum"}
+    assert len(stats["fullness"]) == 3

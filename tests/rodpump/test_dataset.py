@@ -1,0 +1,96 @@
+"""The fleet's simulated population, the measurement model and the stuffing-box friction: each
+asserted on what it claims to produce."""
+
+import numpy as np
+import pytest
+
+from rodpump.cards import card_area
+from rodpump.dataset import (
+    FLEET_POPULATION,
+    MEASUREMENT_ERROR,
+    STEEL_WAVE_SPEED,
+    measure,
+    random_well,
+    stuffing_box_friction,
+)
+
+
+@pytest.fixture(scope="module")
+def population():
+    rng = np.random.default_rng(11)
+    return [random_well(rng) for _ in range(60)]
+
+
+def test_population_runs_at_the_drawn_dimensionless_speed(population):
+    low, high = FLEET_POPULATION["dimensionless_speed"][1:]
+    # N / No with No = a / 4L; a composite top taper slows the string's waves, so allow 25 %
+    ratio = np.array([w.strokes_per_minute / (60 * STEEL_WAVE_SPEED / (4 * w.pump.depth)) for w in population])
+    assert np.all(ratio > 0.75 * low) and np.all(ratio < 1.25 * high)
+    assert np.median(ratio) < 0.1  # the field's wells are slow: a near-static card is the common one
+
+
+def test_population_fluid_load_stays_near_the_rod_weight(population):
+    low, high = FLEET_POPULATION["fluid_to_rod_weight"][1:]
+    steel = [w for w in population if all(t.material == "steel" for t in w.rods)]
+    assert len(steel) > 0.7 * len(population)
+    ratio = np.array([w.fluid_load / w.buoyant_rod_weight for w in steel])  # (composite rods weigh less)
+    # the nearest API bore to the drawn area: a bore step is at most about 40 % in area
+    assert np.all(ratio > 0.5 * low) and np.all(ratio < 1.6 * high)
+
+
+def test_population_rod_stretch_is_a_small_share_of_the_stroke(population):
+    stretch = np.array([w.fluid_load * w.rod_compliance / w.stroke_length for w in population])  # Fo / (S kr)
+    assert np.all(stretch < 0.6)
+    assert 0.03 < np.median(stretch) < 0.2
+    low, high = FLEET_POPULATION["depth"]
+    assert all(low <= w.pump.depth <= high for w in population)
+
+
+def _flat_cards(rows=400, samples=400, level=1e4):
+    position = np.tile(0.5 * (1 - np.cos(2 * np.pi * np.arange(samples) / samples)), (rows, 1))
+    return position, np.full((rows, samples), level)
+
+
+def test_measurement_noise_spans_its_range():
+    position, load = _flat_cards()
+    fluid_load = 1e4
+    error = {"noise": MEASUREMENT_ERROR["noise"], "points_min": 400, "points_max": 400}
+    _, loads = measure(position, load, fluid_load, 2e4, np.random.default_rng(1), error)
+    rms = np.array([np.std(f) for f in loads]) / fluid_load
+    low, high = MEASUREMENT_ERROR["noise"][1:]
+    assert np.all(rms > 0.8 * low) and np.all(rms < 1.2 * high)
+    assert np.percentile(rms, 25) < 3 * low and np.percentile(rms, 75) > high / 3  # spread over the range
+
+
+def test_quantised_cards_sit_on_their_resolution():
+    position, load = _flat_cards(rows=200)
+    load = load + np.linspace(0, 5e3, load.shape[1])  # a ramp crosses many steps
+    error = {"load_step": (0.01, 0.01), "quantised": 0.5, "points_min": 400, "points_max": 400}
+    _, loads = measure(position, load, 1e4, 2e4, np.random.default_rng(2), error)
+    # a resolution of 1 % of Fo: 100 N steps
+    stepped = np.mean([np.allclose(f / 100.0, np.round(f / 100.0)) for f in loads])
+    assert 0.35 < stepped < 0.65
+
+
+def test_sample_counts_and_partial_strokes():
+    position, load = _flat_cards(rows=400)
+    error = {"points_min": 100, "points_max": 400, "partial": 0.5, "partial_missing": (0.1, 0.1)}
+    positions, _ = measure(position, load, 1e4, 2e4, np.random.default_rng(3), error)
+    counts = np.array([p.size for p in positions])
+    assert counts.min() >= 100 and counts.max() <= 400
+    # a partial stroke misses a tenth of the stroke: the gap between its last and first phase
+    # shows as an end far from its start on a cosine stroke for most start phases
+    gaps = np.array([abs(p[-1] - p[0]) for p in positions])
+    assert 0.3 < np.mean(gaps > 0.02) < 0.7
+
+
+def test_stuffing_box_friction_does_work_twice_its_force_times_the_stroke():
+    samples, stroke = 800, 3.0
+    position = 0.5 * stroke * (1 - np.cos(2 * np.pi * np.arange(samples) / samples))[None, :]
+    load = np.full((1, samples), 2e4)
+    friction = stuffing_box_friction(position, np.array([1500.0]))
+    up = np.arange(samples) < samples // 2
+    assert np.all(friction[0, up][20:-20] > 0) and np.all(friction[0, ~up][20:-20] < 0)
+    work = card_area(position, load + friction) - card_area(position, load)
+    # Coulomb friction's work per stroke is 2 F S; the smoothing at the turning points costs a little
+    assert work[0] == pytest.approx(2 * 1500.0 * stroke, rel=0.05)
