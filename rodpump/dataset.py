@@ -50,7 +50,8 @@ MEASUREMENT_ERROR: dict[str, tuple | float] = {
 def measurement_error_at(noise: float) -> dict:
     """:data:`MEASUREMENT_ERROR` with its white load noise drawn around a well's measured level
     ``noise`` [fraction of Fo] (from half to twice it, within the table's own range widened 2x):
-    a well calibrated on its cards trains on the noise its controller shows."""
+    a well calibrated on its cards trains on the noise its controller shows. The ripple and the
+    resolution stay the table's: a white-noise estimate does not see them."""
     low, high = MEASUREMENT_ERROR["noise"][1:]
     centre = float(np.clip(noise, low / 2, 2 * high))
     return MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}

@@ -85,3 +85,43 @@ def gallery_png(
         fig.suptitle(suptitle)
     fig.tight_layout()
     return _png(fig)
+
+
+ENVELOPE_BINS = 20  # position bins per stroke half of the envelope picture
+
+
+def condition_envelopes_png(field: dict, simulated: dict, percentiles=(10, 50, 90)) -> bytes:
+    """PNG of each condition's cards normalised to their bounding box, field against
+    simulated: the median load (line) and the ``percentiles`` envelope (band) in
+    :data:`ENVELOPE_BINS` position bins of the upstroke and of the downstroke. ``field`` and
+    ``simulated`` map a condition id to prepared cards (position [m], load [N]) of shape (B, n)."""
+    from .cards import unit_normalise  # noqa: PLC0415
+    from .features import branch_profile  # noqa: PLC0415
+
+    names = list(field)
+    cols = 4
+    rows = int(np.ceil(len(names) / cols))
+    fig = Figure(figsize=(3.4 * cols, 2.8 * rows))
+    axes = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
+    centres = (np.arange(ENVELOPE_BINS) + 0.5) / ENVELOPE_BINS
+    for ax, name in zip(axes.flat, names):
+        for cards, colour, label in ((field[name], "black", "field"), (simulated.get(name), "tab:red", "simulated")):
+            if cards is None or len(cards[0]) == 0:
+                continue
+            profile = branch_profile(unit_normalise(cards[0]), unit_normalise(cards[1]), ENVELOPE_BINS)
+            for half in (profile[:, :ENVELOPE_BINS], profile[:, ENVELOPE_BINS:]):
+                low, mid, high = np.nanpercentile(half, percentiles, axis=0)
+                ax.fill_between(centres, low, high, color=colour, alpha=0.15, lw=0)
+                ax.plot(centres, mid, color=colour, lw=1.2, label=label)
+                label = None
+        ax.set_title(f"{name} (field {len(field[name][0])})", fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=8, loc="center")
+    for ax in axes[-1]:
+        ax.set_xlabel("position / stroke")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("load / range")
+    fig.tight_layout()
+    return _png(fig)

@@ -1,0 +1,169 @@
+"""Diagnosis on real field cards: the fleet model on the development cards of a Chinese oilfield
+(data/field/oilfield_cards_dev.jsonl, labelled by its operators), through the path users take
+(POST /v1/diagnose on a running stack: its own Redis, RQ workers and the API under uvicorn), and
+the per-well path on the US well 6679658 (registered, trained and sent its card as the vendor
+file stores it). No field card is in any training set: the models are trained on simulated
+cards only.
+
+Besides the scores, the shape statistics of the development cards and of freshly simulated
+fleet cards (another seed than the fleet model's training set), side by side: the calibration
+of the simulated population against the field, never against its labels.
+
+Scoring (issue 12): the 10 labels that map onto our conditions; DOUBLE_VALVE_LEAKAGE is right
+when answered as either valve leak; an ``uncertain`` answer counts as wrong in ``accuracy`` and
+is left out of ``accuracy_when_certain``; ``fillage_family_recall`` counts gas influence and
+fluid pound as one answer for GAS_EFFECTIVE and LIQUID_NOT_ENOUGH; ``ece`` is the expected
+calibration error of the top answer's probability on the scored cards (10 equal-width bins).
+
+    .venv/bin/python bench/field.py [--no-well] [--simulated-wells 16] [--figure docs/field_vs_simulated.png]
+
+Prints one JSON object as its last line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from _stack import stack  # noqa: E402
+
+from cli.progress import ProgressBar  # noqa: E402
+from rodpump.card_statistics import shape_statistics  # noqa: E402
+from rodpump.cards import measured_cards, prepare_cards  # noqa: E402
+from rodpump.dataset import fleet_card_set  # noqa: E402
+
+FIELD = ROOT / "data" / "field"
+LEAKS = ("standing_valve_leak", "traveling_valve_leak")
+FILLAGE_FAMILY = ("gas_influence", "insufficient_liquid")
+
+
+def development_cards() -> list[dict]:
+    return [json.loads(line) for line in (FIELD / "oilfield_cards_dev.jsonl").read_text().splitlines() if line]
+
+
+def is_right(card: dict, answer: str) -> bool:
+    if card["label"] == "DOUBLE_VALVE_LEAKAGE":
+        return answer in LEAKS
+    return answer == card["condition"]
+
+
+def scored(cards: list[dict]) -> list[dict]:
+    """The cards whose label maps onto our conditions (WORK_WITH_FLOAT has none)."""
+    return [c for c in cards if c["condition"] is not None or c["label"] == "DOUBLE_VALVE_LEAKAGE"]
+
+
+def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: int = 10) -> float:
+    """Sum over equal-width confidence bins of the bin's share times |accuracy - confidence|
+    (Guo et al. 2017, "On calibration of modern neural networks")."""
+    edges = np.minimum((confidence * bins).astype(int), bins - 1)
+    total = 0.0
+    for b in range(bins):
+        members = edges == b
+        if members.any():
+            total += members.mean() * abs(right[members].mean() - confidence[members].mean())
+    return float(total)
+
+
+def diagnose_all(base: str, cards: list[dict], bar) -> list[dict]:
+    answers = []
+    with httpx.Client(base_url=base, timeout=30) as client:
+        for i, card in enumerate(cards):
+            response = client.post("/v1/diagnose", json={"position": card["position_m"], "load": card["load_kn"],
+                                                         "position_unit": "m", "load_unit": "kN"})
+            response.raise_for_status()
+            answers.append(response.json())
+            if i % 20 == 0:
+                bar("diagnosing", 0.5 * i / len(cards))
+    return answers
+
+
+def scores(cards: list[dict], answers: list[dict]) -> dict:
+    rows = scored(cards)
+    answer_of = {id(c): a for c, a in zip(cards, answers)}
+    right = np.array([is_right(c, answer_of[id(c)]["condition"]) for c in rows])
+    uncertain = np.array([answer_of[id(c)]["condition"] == "uncertain" for c in rows])
+    labels = np.array([c["label"] for c in rows])
+    per_label = {label: round(float(right[labels == label].mean()), 4) for label in sorted(set(labels))}
+    family = np.isin(labels, ["GAS_EFFECTIVE", "LIQUID_NOT_ENOUGH"])
+    family_right = np.array([answer_of[id(c)]["condition"] in FILLAGE_FAMILY for c in rows])
+    # the top answer's probability: the candidates' first when uncertain, else the condition's
+    confidence = np.array([max(answer_of[id(c)]["probabilities"].values()) for c in rows])
+    top_right = np.array([is_right(c, max(answer_of[id(c)]["probabilities"].items(), key=lambda kv: kv[1])[0])
+                          for c in rows])
+    confusion: dict[str, dict[str, int]] = {}
+    for c in rows:
+        row = confusion.setdefault(c["label"], {})
+        row[answer_of[id(c)]["condition"]] = row.get(answer_of[id(c)]["condition"], 0) + 1
+    return {
+        "cards": int(len(rows)),
+        "accuracy": round(float(right.mean()), 4),
+        "fillage_family_recall": round(float(family_right[family].mean()), 4),
+        "macro_recall": round(float(np.mean(list(per_label.values()))), 4),
+        "per_label_recall": per_label,
+        "uncertain_share": round(float(uncertain.mean()), 4),
+        "accuracy_when_certain": round(float(right[~uncertain].mean()), 4) if (~uncertain).any() else None,
+        "ece": round(expected_calibration_error(confidence, top_right), 4),
+        "confusion": {label: dict(sorted(row.items(), key=lambda kv: -kv[1])) for label, row in confusion.items()},
+    }
+
+
+def prepared_field_cards(cards: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """The development cards checked (padding trimmed, orientation put right) and prepared as
+    the intake prepares a card."""
+    checked, errors = measured_cards([c["position_m"] for c in cards], [c["load_kn"] for c in cards], load_factor=1e3)
+    assert not any(errors), "every development card is usable"
+    return prepare_cards(checked, 200)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--no-well", action="store_true", help="leave out well 6679658 (training takes minutes)")
+    parser.add_argument("--simulated-wells", type=int, default=16, help="random fleet wells for the shape statistics")
+    parser.add_argument("--figure", default=None, help="write the field-against-simulated envelopes to this PNG")
+    args = parser.parse_args()
+    started = time.perf_counter()
+    bar = ProgressBar("field")
+    cards = development_cards()
+    with stack(workers=0 if args.no_well else 1) as base:
+        answers = diagnose_all(base, cards, bar)
+        report = scores(cards, answers)
+        if not args.no_well:
+            from field_well import well_6679658_report  # noqa: PLC0415
+
+            bar("well 6679658", 0.55)
+            report["well_6679658"] = well_6679658_report(base)
+    bar("simulating", 0.8)
+    simulated = fleet_card_set(args.simulated_wells, 1, seed=20261216)
+    field_position, field_load = prepared_field_cards(cards)
+    labels = np.array([c["condition"] or "" for c in cards])
+    report["shape_statistics"] = {
+        "field": shape_statistics(field_position, field_load),
+        "simulated": shape_statistics(simulated.position, simulated.load),
+        "field_normal": shape_statistics(field_position[labels == "normal"], field_load[labels == "normal"]),
+        "simulated_normal": shape_statistics(simulated.position[simulated.condition == "normal"],
+                                             simulated.load[simulated.condition == "normal"]),
+    }
+    if args.figure:
+        from rodpump.plots import condition_envelopes_png  # noqa: PLC0415
+
+        field_groups = {c: (field_position[labels == c], field_load[labels == c]) for c in sorted(set(labels) - {""})}
+        simulated_groups = {c: (simulated.position[simulated.condition == c], simulated.load[simulated.condition == c])
+                            for c in field_groups}
+        Path(args.figure).write_bytes(condition_envelopes_png(field_groups, simulated_groups))
+    report["seconds"] = round(time.perf_counter() - started, 1)
+    bar("done", 1.0)
+    print(json.dumps(report))
+
+
+if __name__ == "__main__":
+    main()
