@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .analysis import downhole_card
+from .card_statistics import ripple
 from .cards import MeasuredCards, card_area, prepare_cards
 from .conditions import fault_parameters
 from .inversion import card_difference, parabola_minimum
@@ -248,6 +249,8 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
     p_s, card_fluid_load = intake(moving.with_changes(damping=nu))
     calibrated = moving.with_changes(damping=nu, pump_intake_pressure=p_s)
     sigma = float(np.median(noise_level(f)))
+    # the roughness a white-noise estimate misses: the load's RMS above the 12th harmonic [N]
+    rough = float(np.median(ripple(f) * np.ptp(f, axis=1)))
     values |= {
         "pump_intake_pressure_pa": p_s,
         "card_fluid_load_n": card_fluid_load,
@@ -257,5 +260,7 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         "fluid_load_unexplained_n": card_fluid_load - calibrated.fluid_load,
         "load_noise_n": sigma,
         "load_noise_share_of_fluid_load": sigma / max(card_fluid_load, 1e-9),
+        "load_ripple_n": rough,
+        "load_ripple_share_of_fluid_load": rough / max(card_fluid_load, 1e-9),
     }
     return Calibration(calibrated, "cards", values)

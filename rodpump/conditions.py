@@ -14,14 +14,14 @@ standing_valve_leak          SV leak: leaked volume / plunger displacement      
 standing_valve_failure       SV leak so large the TV never opens                 20 -> 100
 traveling_valve_leak         TV leak: leaked volume / plunger displacement       0.5 -> 1.45
 traveling_valve_failure      TV leak so large the SV never opens                 20 -> 100
-top_pump_bump                overtravel past the top stop [m]                    0.03 -> 0.25
-bottom_pump_bump             overtravel past the bottom stop [m]                 0.03 -> 0.25
+top_pump_bump                overtravel past the top stop [m]                    0.08 -> 0.4
+bottom_pump_bump             overtravel past the bottom stop [m]                 0.08 -> 0.4
 pump_sticking                sticking point / free plunger stroke                0.02 -> 0.3
 rod_parting                  depth of the break / string length                  0.85 -> 0.25
 tubing_leak                  hole depth / pump depth; share of lift lost         0.3 -> 0.8;
                                                                                  0.5 -> 0.75
 plunger_out_of_barrel        S_ob / free plunger stroke                          0.95 -> 0.7
-heavy_oil                    liquid viscosity [Pa s]                             0.1 -> 1.5
+heavy_oil                    liquid viscosity [Pa s]                             0.3 -> 1.5
 sand_production              impulse amplitude / Fo; impulses per stroke         0.12 -> 0.3;
                                                                                  6 -> 20
 ===========================  ==================================================  =============
@@ -37,10 +37,10 @@ and ``docs/field_vs_simulated.png``), on the slow, near-static wells of the flee
   rivals the plunger's displacement rate (the valve opens when A_p v_p = zeta (p_d - p_s)); field
   leaks cut away the lower right (SV) or the upper left (TV) of the card over a good part of the
   stroke; above about pi/2 the valve never opens (failure);
-- bumps overtravel 3 to 25 cm (physics.md suggests 1 to 10 cm; on a slow, long string a 1 cm tag
-  is invisible at the surface): field bump cards keep their rectangle and add a spike at the end
-  of the stroke, where a 40 cm tag drove our slow strings' polished rod into compression;
-- heavy oil runs from 0.1 to 1.5 Pa s: on a slow well a viscous liquid rounds and tilts the upper
+- bumps overtravel 8 to 40 cm (physics.md suggests 1 to 10 cm): on a slow, long string a tag of
+  a few centimetres is invisible at the surface through the field's noise and ripple (the string
+  stretches decimetres), and it was the per-well models' commonest confusion with a normal card;
+- heavy oil runs from 0.3 to 1.5 Pa s: on a slow well a viscous liquid rounds and tilts the upper
   line of a still rectangular card, as field cards show; the fat ellipse of 5 Pa s lies far
   beyond both static lines, where no field card is;
 - a rod parts no shallower than a quarter of the string: the band of load that is left stays
@@ -86,8 +86,8 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition(6, "standing_valve_failure", "SVF", {"sv_leak": (20.0, 100.0)}, {}, produces=False),
     Condition(7, "traveling_valve_leak", "TVL", {"tv_leak": (0.5, 1.45)}, {}),
     Condition(8, "traveling_valve_failure", "TVF", {"tv_leak": (20.0, 100.0)}, {}, produces=False),
-    Condition(9, "top_pump_bump", "TPB", {"top_overtravel": (0.05, 0.3)}, {}),
-    Condition(10, "bottom_pump_bump", "BPB", {"bottom_overtravel": (0.05, 0.3)}, {}),
+    Condition(9, "top_pump_bump", "TPB", {"top_overtravel": (0.08, 0.4)}, {}),
+    Condition(10, "bottom_pump_bump", "BPB", {"bottom_overtravel": (0.08, 0.4)}, {}),
     Condition(11, "pump_sticking", "pump sticking", {"stick_fraction": (0.02, 0.3)}, {}, produces=False),
     Condition(12, "rod_parting", "rod parting", {"parting_fraction": (0.85, 0.25)}, {}, produces=False),
     Condition(13, "tubing_leak", "tubing leakage",

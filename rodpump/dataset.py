@@ -40,21 +40,27 @@ OPERATING_POINT_SPREAD: dict[str, float] = {
 #: - ``points_min``, ``points_max``: samples per card;
 #: - ``partial``: share of the cards that miss the last ``partial_missing`` share of the stroke.
 MEASUREMENT_ERROR: dict[str, tuple | float] = {
-    "noise": ("log", 0.002, 0.02), "ripple": ("log", 0.004, 0.03), "ripple_band": (8, 40),
+    "noise": ("log", 0.002, 0.015), "ripple": ("log", 0.003, 0.02), "ripple_band": (8, 40),
     "load_step": ("log", 0.002, 0.015), "quantised": 0.5, "position_step": ("log", 0.001, 0.005),
     "position_noise": (0.0, 0.002), "offset": (-0.02, 0.02), "gain": (-0.03, 0.03),
     "points_min": 100, "points_max": 400, "partial": 0.05, "partial_missing": (0.03, 0.12),
 }
 
 
-def measurement_error_at(noise: float) -> dict:
-    """:data:`MEASUREMENT_ERROR` with its white load noise drawn around a well's measured level
-    ``noise`` [fraction of Fo] (from half to twice it, within the table's own range widened 2x):
-    a well calibrated on its cards trains on the noise its controller shows. The ripple and the
-    resolution stay the table's: a white-noise estimate does not see them."""
+def measurement_error_at(noise: float, ripple: float | None = None) -> dict:
+    """:data:`MEASUREMENT_ERROR` around what a well's own cards show: white load noise ``noise``
+    [fraction of Fo] drawn from half to twice it, and, where given, the roughness ``ripple``
+    above the 12th harmonic [RMS, fraction of Fo] as the band-limited ripple, from a third of it
+    to it (the simulated card carries its own stress waves), each within the table's range
+    widened 2x. A well calibrated on its cards trains on the roughness its controller shows."""
     low, high = MEASUREMENT_ERROR["noise"][1:]
     centre = float(np.clip(noise, low / 2, 2 * high))
-    return MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}
+    error = MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}
+    if ripple is not None:
+        low, high = MEASUREMENT_ERROR["ripple"][1:]
+        top = float(np.clip(ripple, low / 2, 2 * high))
+        error["ripple"] = ("log", top / 3, top)
+    return error
 
 
 #: No measurement error at all: what a table given to :func:`measure` leaves out is taken from here.
@@ -230,7 +236,6 @@ FLEET_POPULATION: dict[str, tuple] = {
 #: Beam units drawn for the fleet: conventional units (API 11E C) of two sizes from the built-in catalogue.
 FLEET_BEAM_UNITS = ("C-320D-256-120", "C-114D-133-54")
 MAX_ROD_STRESS = 200e6  # [Pa] rod designs above this peak static stress are redrawn
-STEEL_WAVE_SPEED = 4968.0  # [m/s] sqrt(E / rho) of steel rods (physics.md)
 
 
 def _draw(rng: np.random.Generator, spec: tuple) -> float:
@@ -249,7 +254,7 @@ def random_well(rng: np.random.Generator) -> Well:
     from the dimensionless speed N/No, the plunger (the nearest API bore) from Fo / W_rf and the
     stroke from Fo / (S kr); redrawn until its peak static rod stress is below
     :data:`MAX_ROD_STRESS`."""
-    from .wells import GRAVITY, well_from_dict  # noqa: PLC0415
+    from .wells import GRAVITY, MATERIALS, well_from_dict  # noqa: PLC0415
 
     p = FLEET_POPULATION
     bores = np.array(p["plunger_diameters"])
@@ -258,17 +263,18 @@ def random_well(rng: np.random.Generator) -> Well:
         design = _choose(rng, p["rod_designs"])
         material = _choose(rng, p["top_materials"])
         shares = rng.dirichlet(np.full(len(design), 4.0))
-        wave_speed = STEEL_WAVE_SPEED if material == "steel" else 0.8 * STEEL_WAVE_SPEED
-        spm = 60 * _draw(rng, p["dimensionless_speed"]) * wave_speed / (4 * depth)
         density = _draw(rng, p["fluid_density"])
         submergence = min(_draw(rng, p["submergence"]), 0.5 * depth)
         unit = _choose(rng, p["units"])
         rods = [{"material": material if i == 0 else "steel", "diameter_m": d, "length_m": depth * s}
                 for i, (d, s) in enumerate(zip(design, shares))]
-        # the plunger from Fo / W_rf and the stroke from Fo / (S kr), with steel's E and density
-        # (a composite top taper only lightens and softens the string a little more)
-        rod_weight = sum(r["length_m"] * np.pi * r["diameter_m"] ** 2 / 4 for r in rods) * (7850 - density) * GRAVITY
-        compliance = sum(r["length_m"] / (2.06e11 * np.pi * r["diameter_m"] ** 2 / 4) for r in rods)
+        # the speed from N / No with No = a / 4L, a the string's travel-time mean wave speed; the
+        # plunger from Fo / W_rf and the stroke from Fo / (S kr), each taper of its own material
+        tapers = [(r["length_m"], np.pi * r["diameter_m"] ** 2 / 4, MATERIALS[r["material"]]) for r in rods]
+        wave_speed = depth / sum(length / np.sqrt(m.youngs_modulus / m.density) for length, _, m in tapers)
+        spm = 60 * _draw(rng, p["dimensionless_speed"]) * wave_speed / (4 * depth)
+        rod_weight = sum(length * area * (m.density - density) * GRAVITY for length, area, m in tapers)
+        compliance = sum(length / (m.youngs_modulus * area) for length, area, m in tapers)
         lift = density * GRAVITY * (depth - submergence) + 0.5e6  # [Pa] with a typical tubing-head pressure
         area = _draw(rng, p["fluid_to_rod_weight"]) * rod_weight / lift
         plunger = float(bores[np.argmin(np.abs(np.pi * bores**2 / 4 - area))])

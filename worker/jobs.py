@@ -109,7 +109,8 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
     noise = calibration.values.get("load_noise_share_of_fluid_load")
     result = train_and_store(
         calibration.well, store, well_id,
-        measurement_error=None if noise is None else measurement_error_at(noise),
+        measurement_error=None if noise is None else measurement_error_at(
+            noise, calibration.values.get("load_ripple_share_of_fluid_load")),
         per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress,
         extra_meta=calibration.as_meta(),

@@ -8,7 +8,6 @@ from rodpump.cards import card_area
 from rodpump.dataset import (
     FLEET_POPULATION,
     MEASUREMENT_ERROR,
-    STEEL_WAVE_SPEED,
     measure,
     random_well,
     stuffing_box_friction,
@@ -23,9 +22,12 @@ def population():
 
 def test_population_runs_at_the_drawn_dimensionless_speed(population):
     low, high = FLEET_POPULATION["dimensionless_speed"][1:]
-    # N / No with No = a / 4L; a composite top taper slows the string's waves, so allow 25 %
-    ratio = np.array([w.strokes_per_minute / (60 * STEEL_WAVE_SPEED / (4 * w.pump.depth)) for w in population])
-    assert np.all(ratio > 0.75 * low) and np.all(ratio < 1.25 * high)
+    # N / No with No = a / 4L, a the string's travel-time mean wave speed
+    def first_mode(w):  # No [strokes/min]
+        return 60 / (4 * sum(t.length / t.wave_speed for t in w.rods))
+
+    ratio = np.array([w.strokes_per_minute / first_mode(w) for w in population])
+    assert np.all(ratio > 0.999 * low) and np.all(ratio < 1.001 * high)
     assert np.median(ratio) < 0.1  # the field's wells are slow: a near-static card is the common one
 
 
@@ -94,3 +96,15 @@ def test_stuffing_box_friction_does_work_twice_its_force_times_the_stroke():
     work = card_area(position, load + friction) - card_area(position, load)
     # Coulomb friction's work per stroke is 2 F S; the smoothing at the turning points costs a little
     assert work[0] == pytest.approx(2 * 1500.0 * stroke, rel=0.05)
+
+
+def test_a_calibrated_wells_measurement_model_centres_on_what_its_cards_show():
+    from rodpump.dataset import measurement_error_at
+
+    error = measurement_error_at(0.004, 0.03)
+    assert error["noise"] == ("log", 0.002, 0.008)
+    assert error["ripple"] == ("log", pytest.approx(0.01), 0.03)
+    assert error["points_min"] == MEASUREMENT_ERROR["points_min"]  # the rest is the table's
+    assert measurement_error_at(0.004)["ripple"] == MEASUREMENT_ERROR["ripple"]
+    # a wild estimate is kept within the table's range widened twice
+    assert measurement_error_at(1.0)["noise"][2] == pytest.approx(4 * MEASUREMENT_ERROR["noise"][2])
