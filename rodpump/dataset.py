@@ -63,6 +63,13 @@ def measurement_error_at(noise: float, ripple: float | None = None) -> dict:
     return error
 
 
+#: The fleet's measurement model: the development field cards are about twice as rough as the
+#: table's cards at every harmonic from the 4th to the 48th (``bench/field.py``'s
+#: ``ripple_spectrum``), so the fleet, which diagnoses cards of wells it knows nothing of, trains
+#: on noise and ripple up to twice the table's. A well's own model trains on what its cards show.
+FLEET_MEASUREMENT_ERROR: dict[str, tuple | float] = MEASUREMENT_ERROR | {
+    "noise": ("log", 0.003, 0.03), "ripple": ("log", 0.006, 0.04)}
+
 #: No measurement error at all: what a table given to :func:`measure` leaves out is taken from here.
 PERFECT_MEASUREMENT: dict[str, tuple | float] = {
     "noise": 0.0, "ripple": 0.0, "ripple_band": (8, 40), "load_step": 0.0, "quantised": 0.0,
@@ -306,12 +313,14 @@ def random_well(rng: np.random.Generator) -> Well:
 
 def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.0,
                    on_progress: Callable[[float], None] | None = None) -> CardSet:
-    """Cards of ``wells`` random wells, ``per_condition`` of each condition per well."""
+    """Cards of ``wells`` random wells, ``per_condition`` of each condition per well, measured as
+    :data:`FLEET_MEASUREMENT_ERROR` says."""
     rng = np.random.default_rng(seed)
     parts = []
     for i in range(wells):
         well = random_well(rng)
-        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread))
+        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread,
+                                        error=FLEET_MEASUREMENT_ERROR))
         if on_progress:
             on_progress((i + 1) / wells)
     return CardSet(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in CardSet.__dataclass_fields__})
