@@ -36,7 +36,7 @@ import numpy as np
 
 from .analysis import downhole_card
 from .card_statistics import ripple
-from .cards import MeasuredCards, card_area, prepare_cards
+from .cards import measured_cards, prepare_cards
 from .conditions import fault_parameters
 from .inversion import card_difference, parabola_minimum
 from .solver import Perturbation, simulate
@@ -74,25 +74,6 @@ class Calibration:
 def registered(well: Well) -> Calibration:
     """No cards yet: the registered parameters as they are."""
     return Calibration(well, "registered", {})
-
-
-def time_ordered(position: np.ndarray, load: np.ndarray, time: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, bool]:
-    """One card (position [m], load [N], times [s] or None) in time order: sorted by its times
-    where given, then reversed if the loop runs counter-clockwise in the position-load plane (a
-    beam-pumped surface card's upstroke loads lie above its downstroke loads when time runs
-    forward, so its signed area, :func:`rodpump.cards.card_area`, is positive). Returns the
-    card and whether it was reversed."""
-    x, f = np.asarray(position, dtype=float), np.asarray(load, dtype=float)
-    t = None if time is None else np.asarray(time, dtype=float)
-    if t is not None:
-        order = np.argsort(t, kind="stable")
-        x, f, t = x[order], f[order], t[order]
-    backwards = bool(card_area(x, f) < 0)
-    if backwards:
-        x, f = x[::-1], f[::-1]
-        t = None if t is None else t[-1] - t[::-1] + t[0]
-    return x, f, t, backwards
 
 
 def stroke_period(cards: Sequence[Mapping], registered_period: float) -> tuple[float, str]:
@@ -146,14 +127,18 @@ def noise_level(load: np.ndarray) -> np.ndarray:
 
 
 def prepared(cards: Sequence[Mapping], points: int = POINTS) -> tuple[np.ndarray, np.ndarray, int]:
-    """The cards (``position_m`` [m], ``load_n`` [N], optional ``time_s`` [s]) each put in time
-    order (:func:`time_ordered`) and resampled to ``points`` equal time steps from bottom dead
-    centre (:func:`rodpump.cards.prepare_cards`): (position (B, points), load (B, points),
-    how many were reversed)."""
-    ordered = [time_ordered(c["position_m"], c["load_n"], c.get("time_s")) for c in cards]
-    measured = MeasuredCards.from_arrays([o[0] for o in ordered], [o[1] for o in ordered], [o[2] for o in ordered])
-    x, f = prepare_cards(measured, points)
-    return x, f, sum(o[3] for o in ordered)
+    """The cards (``position_m`` [m], ``load_n`` [N], optional ``time_s`` [s]) checked and put
+    right as the intake does (:func:`rodpump.cards.measured_cards`: padding, reverse time order,
+    a negated position) and resampled to ``points`` equal time steps from bottom dead centre
+    (:func:`rodpump.cards.prepare_cards`): (position (B, points), load (B, points), how many were
+    reversed). A card the intake would refuse raises its :class:`rodpump.cards.CardError`."""
+    checked, errors = measured_cards([c["position_m"] for c in cards], [c["load_n"] for c in cards],
+                                     [c.get("time_s") for c in cards])
+    error = next((e for e in errors if e is not None), None)
+    if error is not None:
+        raise error
+    x, f = prepare_cards(checked, points)
+    return x, f, int(checked.corrections["reversed"].sum())
 
 
 def _differences(position: np.ndarray, load: np.ndarray, simulated_load: np.ndarray) -> np.ndarray:

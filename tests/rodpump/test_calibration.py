@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rodpump.analysis import downhole_card, pump_fillage
-from rodpump.calibration import calibrate, registered, time_ordered
+from rodpump.calibration import calibrate, prepared, registered
 from rodpump.conditions import fault_parameters
 from rodpump.solver import simulate
 from rodpump.wells import INCH, WellError, well_from_dict, well_to_dict
@@ -53,8 +53,9 @@ def test_reversed_cards_and_stamps():
     true = load_example("seed_well_06").with_changes(damping=0.05)
     cards = _measured_cards(true, count=3)
     forward = cards[0]
-    x, f, _, backwards = time_ordered(forward["position_m"][::-1], forward["load_n"][::-1])
-    assert backwards and np.allclose(x, forward["position_m"]) and np.allclose(f, forward["load_n"])
+    x, f, backwards = prepared([{"position_m": forward["position_m"][::-1], "load_n": forward["load_n"][::-1]}])
+    x0, f0, _ = prepared([{"position_m": forward["position_m"], "load_n": forward["load_n"]}])
+    assert backwards == 1 and np.allclose(x, x0) and np.allclose(f, f0)
     # no sample times: the stroke rate from consecutive strokes' stamps
     stamped = [{k: v for k, v in c.items() if k != "time_s"} | {"measured_at_epoch": 1e9 + i * true.period * 1.05}
                for i, c in enumerate(cards)]
