@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cards import card_area, unit_normalise, upstroke_mask
-from .features import load_ratio
+from .features import load_ratio, roughness
 
 MID_STROKE = (0.3, 0.7)  # share of the stroke whose load swing is measured
 RIPPLE_HARMONIC = 12  # ripple: what lies above this harmonic of the stroke
@@ -45,10 +45,7 @@ def fullness(position: np.ndarray, load: np.ndarray) -> np.ndarray:
 
 def ripple(load: np.ndarray, harmonic: int = RIPPLE_HARMONIC) -> np.ndarray:
     """RMS of the normalised load above ``harmonic`` harmonics of the stroke [-]."""
-    y = unit_normalise(np.atleast_2d(load))
-    spectrum = np.fft.rfft(y, axis=1)
-    spectrum[:, : harmonic + 1] = 0.0
-    return np.sqrt(np.mean(np.fft.irfft(spectrum, n=y.shape[1], axis=1) ** 2, axis=1))
+    return roughness(unit_normalise(np.atleast_2d(load)), (harmonic,))[:, 0]
 
 
 def ripple_spectrum(load: np.ndarray, harmonics=(4, 8, 12, 16, 24, 32, 48)) -> np.ndarray:

@@ -246,9 +246,8 @@ MAX_ROD_STRESS = 200e6  # [Pa] rod designs above this peak static stress are red
 
 
 def _draw(rng: np.random.Generator, spec: tuple) -> float:
-    if spec[0] == "log":
-        return float(np.exp(rng.uniform(np.log(spec[1]), np.log(spec[2]))))
-    return float(rng.uniform(*spec))
+    """One draw of a range (:func:`_draw_many`)."""
+    return float(_draw_many(rng, spec, 1)[0])
 
 
 def _choose(rng: np.random.Generator, weighted: tuple):
