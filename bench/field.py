@@ -13,7 +13,8 @@ Scoring (issue 12): the 10 labels that map onto our conditions; DOUBLE_VALVE_LEA
 when answered as either valve leak; an ``uncertain`` answer counts as wrong in ``accuracy`` and
 is left out of ``accuracy_when_certain``; ``fillage_family_recall`` counts gas influence and
 fluid pound as one answer for GAS_EFFECTIVE and LIQUID_NOT_ENOUGH; ``ece`` is the expected
-calibration error of the top answer's probability on the scored cards (10 equal-width bins).
+calibration error of the top answer's probability on the scored cards (10 equal-width bins;
+:func:`rodpump.confidence.expected_calibration_error`).
 
     .venv/bin/python bench/field.py [--no-well] [--simulated-wells 16] [--figure docs/field_vs_simulated.png]
 
@@ -39,6 +40,8 @@ from _stack import stack  # noqa: E402
 
 from cli.progress import ProgressBar  # noqa: E402
 from rodpump.card_statistics import shape_statistics  # noqa: E402
+from rodpump.conditions import CONDITION_IDS  # noqa: E402
+from rodpump.confidence import expected_calibration_error  # noqa: E402
 from rodpump.cards import measured_cards, prepare_cards  # noqa: E402
 from rodpump.dataset import fleet_card_set  # noqa: E402
 
@@ -60,18 +63,6 @@ def is_right(card: dict, answer: str) -> bool:
 def scored(cards: list[dict]) -> list[dict]:
     """The cards whose label maps onto our conditions (WORK_WITH_FLOAT has none)."""
     return [c for c in cards if c["condition"] is not None or c["label"] == "DOUBLE_VALVE_LEAKAGE"]
-
-
-def expected_calibration_error(confidence: np.ndarray, right: np.ndarray, bins: int = 10) -> float:
-    """Sum over equal-width confidence bins of the bin's share times |accuracy - confidence|
-    (Guo et al. 2017, "On calibration of modern neural networks")."""
-    edges = np.minimum((confidence * bins).astype(int), bins - 1)
-    total = 0.0
-    for b in range(bins):
-        members = edges == b
-        if members.any():
-            total += members.mean() * abs(right[members].mean() - confidence[members].mean())
-    return float(total)
 
 
 def diagnose_all(base: str, cards: list[dict], bar) -> list[dict]:
@@ -96,10 +87,11 @@ def scores(cards: list[dict], answers: list[dict]) -> dict:
     per_label = {label: round(float(right[labels == label].mean()), 4) for label in sorted(set(labels))}
     family = np.isin(labels, ["GAS_EFFECTIVE", "LIQUID_NOT_ENOUGH"])
     family_right = np.array([answer_of[id(c)]["condition"] in FILLAGE_FAMILY for c in rows])
-    # the top answer's probability: the candidates' first when uncertain, else the condition's
-    confidence = np.array([max(answer_of[id(c)]["probabilities"].values()) for c in rows])
-    top_right = np.array([is_right(c, max(answer_of[id(c)]["probabilities"].items(), key=lambda kv: kv[1])[0])
-                          for c in rows])
+    # the calibration of the top answer (the candidates' first when uncertain): rodpump.confidence's
+    # ECE, with each card's label its top class where that is right (DOUBLE_VALVE_LEAKAGE has two)
+    probabilities = np.array([[answer_of[id(c)]["probabilities"][k] for k in CONDITION_IDS] for c in rows])
+    top = probabilities.argmax(axis=1)
+    top_right = np.array([is_right(c, CONDITION_IDS[k]) for c, k in zip(rows, top)])
     confusion: dict[str, dict[str, int]] = {}
     for c in rows:
         row = confusion.setdefault(c["label"], {})
@@ -112,7 +104,7 @@ def scores(cards: list[dict], answers: list[dict]) -> dict:
         "per_label_recall": per_label,
         "uncertain_share": round(float(uncertain.mean()), 4),
         "accuracy_when_certain": round(float(right[~uncertain].mean()), 4) if (~uncertain).any() else None,
-        "ece": round(expected_calibration_error(confidence, top_right), 4),
+        "ece": round(expected_calibration_error(probabilities, np.where(top_right, top, -1)), 4),
         "confusion": {label: dict(sorted(row.items(), key=lambda kv: -kv[1])) for label, row in confusion.items()},
     }
 
