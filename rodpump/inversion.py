@@ -78,7 +78,7 @@ class Inversion:
     load_gain: float | None = None  # [-] measured ~= gain x simulated + offset
     load_offset: float | None = None  # [N]
     pumping_hours_per_day: float = HOURS_PER_DAY  # [h/d]
-    pumping_hours_source: str = "default"  # "well" (its pumping_hours_per_day) or "default" (24 h)
+    pumping_hours_source: str = "default"  # "well" (its pumping_hours_per_day), "cards" (its card stream) or "default" (24 h)
     water_cut: float | None = None  # [-] the well's, for the daily oil and water rates
 
     @property
@@ -201,15 +201,53 @@ def _fitted(x, f, simulated_load, gain_limits):
     return card_difference(x, f, gain[:, None] * simulated_load + offset[:, None]), gain, offset
 
 
-def _pumping_hours(well: Well) -> tuple[float, str]:
-    """The well's pumping hours per day [h/d] and their source: its own, else 24 h."""
-    hours = well.pumping_hours_per_day
-    return (hours, "well") if hours is not None else (HOURS_PER_DAY, "default")
+#: What the card stream must hold before its stamps say how long a well pumps: cards at least
+#: this many, over at least this share of the day before the card.
+STREAM_MIN_CARDS = 12
+STREAM_MIN_SPAN_SHARE = 0.5
+#: A gap between consecutive cards longer than this many posting intervals is a stop.
+STREAM_STOP_GAP = 2.0
+SECONDS_PER_DAY = 86400.0
+
+
+def pumping_hours_from_stamps(stamps, until: float, window: float = SECONDS_PER_DAY) -> float | None:
+    """The hours per day [h/d] a well pumped, from the measurement stamps [s] of the cards it sent
+    in the ``window`` [s] up to ``until`` [s] (issue 15, item 8: the card stream's timestamps).
+
+    A controller posts a card at a steady interval while its well runs and none while the well
+    stands (a pump-off controller's idle time, a shut-in): the posting interval is the median gap
+    between consecutive cards, and each gap longer than :data:`STREAM_STOP_GAP` intervals is a
+    stop of the gap less one interval. The hours are the running share of the time the stamps
+    cover (first card to last, plus one interval) times 24. None where the stream says too
+    little (fewer than :data:`STREAM_MIN_CARDS` cards, or covering less than
+    :data:`STREAM_MIN_SPAN_SHARE` of the window)."""
+    t = np.sort(np.asarray(stamps, dtype=float))
+    t = t[(t > until - window) & (t <= until)]
+    if t.size < STREAM_MIN_CARDS:
+        return None
+    gaps = np.diff(t)
+    interval = float(np.median(gaps))
+    covered = float(t[-1] - t[0] + interval)
+    if interval <= 0 or covered < STREAM_MIN_SPAN_SHARE * window:
+        return None
+    stopped = float(np.sum(gaps[gaps > STREAM_STOP_GAP * interval] - interval))
+    return float(np.clip(HOURS_PER_DAY * (1.0 - stopped / covered), 0.0, HOURS_PER_DAY))
+
+
+def _pumping_hours(well: Well, from_cards: float | None = None) -> tuple[float, str]:
+    """The well's pumping hours per day [h/d] and their source: its own; else those of its card
+    stream (``from_cards``, :func:`pumping_hours_from_stamps`); else 24 h."""
+    if well.pumping_hours_per_day is not None:
+        return well.pumping_hours_per_day, "well"
+    if from_cards is not None and from_cards > 0:
+        return from_cards, "cards"
+    return HOURS_PER_DAY, "default"
 
 
 def invert(well: Well, position, load, condition: str, time_s=None,
            progress: Callable[[str, float], None] | None = None,
-           gain_limits: tuple[float, float] = LOAD_GAIN_LIMITS) -> Inversion:
+           gain_limits: tuple[float, float] = LOAD_GAIN_LIMITS,
+           stream_pumping_hours: float | None = None) -> Inversion:
     """Identify the fault parameter of ``condition`` from a measured card (position [m], load [N],
     optional sample times ``time_s`` [s]) and return the liquid rate. Conditions that stop
     production (failures, sticking, rod parting, tubing leak, gas lock) return Q = 0 with the reason.
@@ -217,12 +255,13 @@ def invert(well: Well, position, load, condition: str, time_s=None,
     The simulated cards run at the card's own stroke period (from ``time_s``, else the
     registered one), are driven by the card's own position trace, and are compared with the card
     through their best load-cell gain (within ``gain_limits`` [-]) and offset
-    (:func:`load_calibration`)."""
+    (:func:`load_calibration`). The daily rate is over the well's pumping hours, else those of
+    its card stream (``stream_pumping_hours`` [h/d], :func:`pumping_hours_from_stamps`)."""
     from .calibration import stroke_period  # noqa: PLC0415 - calibration imports this module
 
     started = time.perf_counter()
     report = progress or (lambda stage, fraction: None)
-    hours, hours_source = _pumping_hours(well)
+    hours, hours_source = _pumping_hours(well, stream_pumping_hours)
     spec = BY_ID.get(condition)
     if spec is None:
         raise ValueError(f"condition: unknown {condition!r}")

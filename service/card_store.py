@@ -175,6 +175,11 @@ def page(redis: Redis, well_id: str, offset: int, limit: int) -> tuple[list[dict
     return [records[well_id, c] for c in ids if (well_id, c) in records], redis.zcard(index_key(well_id))
 
 
+def stamps(redis: Redis, well_id: str, since: float, until: float) -> list[float]:
+    """The measurement stamps (epoch seconds) of the well's stored cards in (since, until]."""
+    return [score for _, score in redis.zrangebyscore(index_key(well_id), f"({since}", until, withscores=True)]
+
+
 def delete(redis: Redis, well_id: str, card_id: str) -> bool:
     """Remove one card, its record and its history entry together; whether it was stored."""
     with redis.pipeline(transaction=True) as pipe:

@@ -88,8 +88,10 @@ class ProductionResult(BaseModel):
     daily_oil_rate_m3_per_day: float | None = Field(None, description="the daily rate's oil, at the water cut [m3/d]")
     daily_water_rate_m3_per_day: float | None = Field(None, description="the daily rate's water [m3/d]")
     pumping_hours_per_day: float | None = Field(None, description="the pumping hours of the daily rate [h/d]")
-    pumping_hours_source: Literal["well", "default"] | None = Field(
-        None, description="well: the well's pumping_hours_per_day; default: none given, 24 h")
+    pumping_hours_source: Literal["well", "cards", "default"] | None = Field(
+        None, description="well: the well's pumping_hours_per_day; cards: the stamps of the well's cards in the day "
+        "before this one (a card posted at a steady interval while the well runs, none while it stands; gaps over "
+        "two intervals are stops); default: neither, 24 h")
     stroke_period_s: float | None = Field(None, description="the stroke period simulated [s]")
     stroke_period_source: Literal["time_s", "registered"] | None = Field(
         None, description="time_s: the card's sample times; registered: the well's strokes_per_minute")

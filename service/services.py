@@ -20,7 +20,7 @@ from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
 from rodpump.cards import prepare_card
 from rodpump.conditions import BY_ID
 from rodpump.confidence import UNCERTAIN
-from rodpump.inversion import FEASIBLE
+from rodpump.inversion import FEASIBLE, SECONDS_PER_DAY, pumping_hours_from_stamps
 from rodpump.wells import well_from_dict, well_to_dict
 
 from . import card_store, diagnosis, store
@@ -430,8 +430,13 @@ def start_production(redis, settings, well_id: str, card_id: str, metrics, field
         raise ApiError(422, "not_invertible", f"card {card_id!r} is diagnosed {condition!r}, which the production "
                        f"inversion does not cover (it fits {', '.join(FEASIBLE)}; conditions that stop production "
                        "give Q = 0)", field)
+    # the hours the well pumped in the day before the card, from the stamps of its card stream
+    # (used where the well gives no pumping_hours_per_day)
+    until = record.get("measured_at_epoch")
+    stream_hours = None if until is None else pumping_hours_from_stamps(
+        card_store.stamps(redis, well_id, until - SECONDS_PER_DAY, until), until)
     job = enqueue(redis, settings, "invert", "worker.jobs.invert_production", stored.as_dict()["well"],
-                  record["card"], condition, kind="production", timeout=settings.invert_timeout_s,
+                  record["card"], condition, stream_hours, kind="production", timeout=settings.invert_timeout_s,
                   meta={"well_id": well_id, "card_id": card_id})
     metrics.jobs_enqueued.labels(queue="invert").inc()
     card_store.update(redis, well_id, card_id, {"production_job_id": job.id})

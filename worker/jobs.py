@@ -191,13 +191,14 @@ def _guarded_activation(store, well_id: str, digest: str, guard: dict, job):
 
 
 @reports_errors
-def invert_production(well: dict, card: dict, condition: str) -> dict:
+def invert_production(well: dict, card: dict, condition: str, stream_pumping_hours: float | None = None) -> dict:
     """Production-rate inversion of one stored card (``POST .../cards/{id}/production``): the
-    diagnosed condition's fault parameter fitted to the card, and the liquid rate."""
+    diagnosed condition's fault parameter fitted to the card, and the liquid rate;
+    ``stream_pumping_hours`` [h/d] those of the well's card stream, for a well that gives none."""
     from rodpump.inversion import invert  # noqa: PLC0415
 
     report_progress("searching", 0.0)
     result = invert(well_from_dict(well), np.asarray(card["position_m"]), np.asarray(card["load_n"]), condition,
                     None if card.get("time_s") is None else np.asarray(card["time_s"]),
-                    progress=report_progress)
+                    progress=report_progress, stream_pumping_hours=stream_pumping_hours)
     return result.as_dict()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rodpump.dataset import measure
-from rodpump.inversion import FEASIBLE, invert, load_calibration
+from rodpump.inversion import FEASIBLE, invert, load_calibration, pumping_hours_from_stamps
 from rodpump.solver import Perturbation, simulate_conditions
 from tests.conftest import load_example
 
@@ -113,3 +113,30 @@ def test_the_daily_rate_counts_the_wells_pumping_hours(well_1):
     parted = invert(well_1, truth.position[0], truth.load[0], "rod_parting").as_dict()
     assert parted["pumping_hours_per_day"] == 24.0 and parted["pumping_hours_source"] == "default"
     assert parted["daily_liquid_rate_m3_per_day"] == 0.0
+
+
+def test_the_card_streams_stamps_say_how_long_a_well_pumps():
+    """A card every 10 min while the well runs, none while it stands: a well that stood 4 h of the
+    day pumped 20; a steady stream is 24 h; a stream too short to tell says nothing."""
+    day = 86400.0
+    steady = np.arange(0.0, day, 600.0)
+    assert pumping_hours_from_stamps(steady, until=steady[-1]) == pytest.approx(24.0)
+    stopped = steady[(steady < 6 * 3600) | (steady >= 10 * 3600)]  # stood from 06:00 to 10:00
+    assert pumping_hours_from_stamps(stopped, until=stopped[-1]) == pytest.approx(20.0, abs=0.01)
+    jittered = stopped + np.random.default_rng(0).uniform(-30, 30, stopped.size)  # posting jitter is no stop
+    assert pumping_hours_from_stamps(jittered, until=jittered.max()) == pytest.approx(20.0, abs=0.1)
+    assert pumping_hours_from_stamps(steady[:11], until=steady[10]) is None  # too few cards
+    assert pumping_hours_from_stamps(steady[:60], until=steady[59]) is None  # 10 h of a day: too little
+    # only the day before `until` counts: yesterday's stop is not today's
+    two_days = np.concatenate([stopped - day, steady])
+    assert pumping_hours_from_stamps(two_days, until=steady[-1]) == pytest.approx(24.0)
+
+
+def test_the_daily_rate_takes_the_card_streams_hours_where_the_well_gives_none(well_1):
+    truth = simulate_conditions(well_1, ["normal"], 0.5, points=300)
+    streamed = invert(well_1, truth.position[0], truth.load[0], "normal", stream_pumping_hours=20.0)
+    assert streamed.pumping_hours_source == "cards" and streamed.pumping_hours_per_day == 20.0
+    assert streamed.daily_liquid_rate == pytest.approx(streamed.liquid_rate * 20 / 24)
+    registered = invert(well_1.with_changes(pumping_hours_per_day=18.0), truth.position[0], truth.load[0],
+                        "rod_parting", stream_pumping_hours=20.0)
+    assert registered.pumping_hours_source == "well" and registered.pumping_hours_per_day == 18.0

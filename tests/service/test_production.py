@@ -1,5 +1,7 @@
 """Production-rate inversion through the real queue, and the card analysis in every answer."""
 
+from datetime import datetime, timedelta, timezone
+
 import pytest
 
 from service.diagnosis import PREPARED_POINTS
@@ -91,3 +93,25 @@ def test_conditions_the_inversion_does_not_cover_are_refused_at_once(http, train
     for card_id in ("prod-bump", "prod-heavy"):  # diagnosed and stored, with no production job
         detail = http.get(f"/v1/wells/{WELL_ID}/cards/{card_id}").json()
         assert detail["production"] is None and "production_job_id" not in detail
+
+
+def test_the_daily_rate_counts_the_hours_the_card_stream_shows(http, trained):
+    """A well that gives no pumping hours, whose controller posted a card every 10 minutes of a
+    day but for a 4 h stop: its daily rate is over the 20 h its stream shows."""
+    well, _, _ = trained
+    card = measured_cards(well, ["normal"], 0.5, seed=11)[0]
+    start = datetime(2026, 3, 1, tzinfo=timezone.utc)
+    minutes = [m for m in range(0, 24 * 60, 10) if not 6 * 60 <= m < 10 * 60]
+    batch = [{**card, "well_id": WELL_ID, "card_id": f"stream-{m}",
+              "measured_at": (start + timedelta(minutes=m)).isoformat().replace("+00:00", "Z")} for m in minutes]
+    posted = http.post("/v1/cards:batch", json={"cards": batch})
+    assert posted.status_code == 200 and posted.json()["failed"] == 0, posted.text
+    last = f"stream-{minutes[-1]}"
+    assert http.get(f"/v1/wells/{WELL_ID}/cards/{last}").json()["condition"] == "normal"
+    job = poll_job(http, http.post(f"/v1/wells/{WELL_ID}/cards/{last}/production").json()["job_id"], 120)
+    assert job["status"] == "finished", job
+    result = job["result"]
+    assert result["pumping_hours_source"] == "cards"
+    assert result["pumping_hours_per_day"] == pytest.approx(20.0, abs=0.05)
+    assert result["daily_liquid_rate_m3_per_day"] == pytest.approx(result["liquid_rate_24h_m3_per_day"] * 20 / 24,
+                                                                   rel=0.005)
