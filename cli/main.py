@@ -19,6 +19,8 @@ from rodpump.solver import card_record, simulate_conditions
 from rodpump.wells import WellError, well_from_dict
 
 EXIT_USAGE = 2
+EXAMPLE_WELLS = Path(__file__).resolve().parent.parent / "examples" / "wells"
+CALIBRATION_PER_CONDITION = 6  # cards per condition per calibration well of the fleet model
 
 
 class UsageError(Exception):
@@ -135,7 +137,7 @@ def cmd_api(args: argparse.Namespace) -> int:
 def cmd_train_fleet(args: argparse.Namespace) -> int:
     from modelstore import FLEET, ModelStore
     from rodpump.conditions import FIELD_PREVALENCE
-    from rodpump.dataset import fleet_card_set
+    from rodpump.dataset import fleet_card_set, wells_card_set
     from service.settings import get_settings
     from worker.training import train_and_store
 
@@ -148,12 +150,21 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
                               on_progress=lambda f: bar("simulating", 0.4 * f))
     validation = fleet_card_set(max(2, args.wells // 3), max(1, args.per_condition // 2), args.seed + 7919, 1.5,
                                 on_progress=lambda f: bar("simulating", 0.4 + 0.1 * f))
+    # the temperature is fitted on wells the fleet's population does not hold (the example
+    # wells: the seed's, RP 11L's, a fibreglass string, a deviated well, a field well's
+    # registration): the fleet model diagnoses wells it was not trained on
+    calibration_wells = sorted(Path(args.calibration_wells).glob("*.json")) if args.calibration_wells else []
+    shifted = wells_card_set([load_well(p) for p in calibration_wells], CALIBRATION_PER_CONDITION,
+                             args.seed + 104729, on_progress=lambda f: bar("simulating", 0.5 + 0.1 * f)) \
+        if calibration_wells else None
     store = ModelStore(args.out or get_settings().fleet_model_dir)
     result = train_and_store(
         None, store, FLEET, feature_sets=("shape", "fd"), seed=args.seed, card_sets=(training, validation),
-        progress=bar, extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition,
-                                            "seed": args.seed},
-                                  "condition_prior": FIELD_PREVALENCE},
+        shifted_set=shifted, progress=bar,
+        extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition, "seed": args.seed,
+                              "calibration_wells": [p.stem for p in calibration_wells],
+                              "calibration_per_condition": CALIBRATION_PER_CONDITION if calibration_wells else 0},
+                    "condition_prior": FIELD_PREVALENCE},
     )
     print(f"fleet model {result['version']}: {result['classifier']} on {result['feature_set']}, validation "
           f"accuracy {result['validation_accuracy']:.3f}, calibration temperature {result['temperature']:.3f}, "
@@ -210,6 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     fleet.add_argument("--wells", type=int, default=64, help="random wells in the training set")
     fleet.add_argument("--per-condition", type=int, default=4, help="cards per condition per well")
     fleet.add_argument("--out", default=None, help="model store (default: the shipped models/ directory)")
+    fleet.add_argument("--calibration-wells", default=str(EXAMPLE_WELLS),
+                       help="directory of well JSON files whose simulated cards the probabilities are calibrated on "
+                       "(default: examples/wells; empty: the validation set)")
     fleet.set_defaults(handler=cmd_train_fleet)
 
     wrk = sub.add_parser("worker", help="run one RQ worker (REDIS_URL must be set)")

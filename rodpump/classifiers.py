@@ -160,6 +160,40 @@ class OneVsRestSVM:
 
 
 # ---------------------------------------------------------------------------------------------
+# The ensemble of the classifiers trained on one feature set
+
+
+ENSEMBLE = "ensemble"  # the kind of an :class:`Ensemble` in a model's meta and in :func:`rodpump.onnx_export.to_onnx`
+
+
+class Ensemble:
+    """The mean of the probabilities of classifiers trained on the same features (B, k): an
+    ensemble of models of different inductive biases (a kernel machine, a random-feature network,
+    a trained network). Averaging keeps the accuracy of the best member or betters it on
+    simulated cards, and it is what stays calibrated when the cards drift from the training
+    distribution, where each member alone is confidently wrong in its own way (Lakshminarayanan,
+    Pritzel and Blundell 2017, "Simple and scalable predictive uncertainty estimation using deep
+    ensembles", NeurIPS; Ovadia et al. 2019, "Can you trust your model's uncertainty?
+    Evaluating predictive uncertainty under dataset shift", NeurIPS: ensembles were the best
+    calibrated under shift of every method compared). ``members``: (kind, fitted model) pairs."""
+
+    def __init__(self, members: list[tuple[str, object]]):
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        self.members = list(members)
+
+    @property
+    def kinds(self) -> list[str]:
+        return [kind for kind, _ in self.members]
+
+    def predict_proba(self, X) -> np.ndarray:
+        return np.mean([model.predict_proba(X) for _, model in self.members], axis=0)
+
+    def predict(self, X) -> np.ndarray:
+        return np.argmax(self.predict_proba(X), axis=1)
+
+
+# ---------------------------------------------------------------------------------------------
 # BPNN (a scikit-learn pipeline with its standardisation)
 
 

@@ -206,23 +206,34 @@ def top_candidates(probabilities: np.ndarray, k: int = CANDIDATES) -> np.ndarray
 
 def fit_confidence(train_features: np.ndarray, train_labels: np.ndarray, held_features: np.ndarray,
                    held_probabilities: np.ndarray, held_labels: np.ndarray, bins: int = 10,
-                   quantile: float = OOD_QUANTILE) -> tuple[dict, dict]:
+                   quantile: float = OOD_QUANTILE,
+                   shifted: tuple[np.ndarray, np.ndarray, str] | None = None) -> tuple[dict, dict]:
     """A trained model's calibration and out-of-distribution parameters, as its ``meta.json``
     keeps them (``probability_calibration``, ``ood``; ``calibration`` is the operating point
     fitted to a well's cards, rodpump.calibration): the temperature fitted on held-out simulated cards
     (their features ``held_features``, the model's probabilities of them as it serves them,
     ``held_probabilities``, and their true classes), with the ECE and NLL before and after; the
     distance fitted on the training cards and its threshold the ``quantile`` of the held-out
-    cards' scores. No field card is used: field cards only score the result."""
-    temperature = fit_temperature(held_probabilities, held_labels)
-    calibrated = calibrated_probabilities(held_probabilities, temperature)
+    cards' scores. No field card is used: field cards only score the result.
+
+    ``shifted`` (probabilities, true classes, what they are): held-out simulated cards of wells
+    unlike the training set's, on which the temperature is fitted instead. A model that
+    diagnoses wells it was not trained for (the fleet model) is only as sure as it is right on
+    such wells: a temperature fitted on its own population's cards is fitted to a match that the
+    field never gives, and under a shift of the data it is overconfident (Ovadia et al. 2019,
+    "Can you trust your model's uncertainty?", NeurIPS, section 4). The ECE and NLL are reported
+    on the cards the temperature was fitted on."""
+    fitted_probabilities, fitted_labels, fitted_on = (held_probabilities, held_labels, "validation set") \
+        if shifted is None else shifted
+    temperature = fit_temperature(fitted_probabilities, fitted_labels)
+    calibrated = calibrated_probabilities(fitted_probabilities, temperature)
     calibration = {
-        "method": "temperature", "temperature": temperature, "fitted_on": "validation set", "cards": int(len(held_labels)),
+        "method": "temperature", "temperature": temperature, "fitted_on": fitted_on, "cards": int(len(fitted_labels)),
         "ece_bins": bins,
-        "ece_before": expected_calibration_error(held_probabilities, held_labels, bins),
-        "ece_after": expected_calibration_error(calibrated, held_labels, bins),
-        "nll_before": negative_log_likelihood(held_probabilities, held_labels),
-        "nll_after": negative_log_likelihood(calibrated, held_labels),
+        "ece_before": expected_calibration_error(fitted_probabilities, fitted_labels, bins),
+        "ece_after": expected_calibration_error(calibrated, fitted_labels, bins),
+        "nll_before": negative_log_likelihood(fitted_probabilities, fitted_labels),
+        "nll_after": negative_log_likelihood(calibrated, fitted_labels),
     }
     params = fit_ood(train_features, train_labels)
     held_scores = ood_scores(held_features, params)

@@ -331,4 +331,24 @@ def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.
                                         error=FLEET_MEASUREMENT_ERROR))
         if on_progress:
             on_progress((i + 1) / wells)
+    return concatenated(parts)
+
+
+def wells_card_set(wells: Sequence[Well], per_condition: int, seed: int, spread: float = 1.5,
+                   error: dict = FLEET_MEASUREMENT_ERROR,
+                   on_progress: Callable[[float], None] | None = None) -> CardSet:
+    """Cards of the given ``wells``, ``per_condition`` of each condition per well, measured as
+    ``error`` says: the held-out cards of wells a model was not trained on (the fleet model's
+    calibration, :func:`rodpump.confidence.fit_confidence`'s ``shifted``)."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for i, well in enumerate(wells):
+        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread, error=error))
+        if on_progress:
+            on_progress((i + 1) / len(wells))
+    return concatenated(parts)
+
+
+def concatenated(parts: Sequence[CardSet]) -> CardSet:
+    """One card set of several, in order."""
     return CardSet(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in CardSet.__dataclass_fields__})

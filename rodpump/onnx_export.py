@@ -11,7 +11,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from rodpump.classifiers import ELM, N_CLASSES, OneVsRestSVM
+from rodpump.classifiers import ELM, ENSEMBLE, N_CLASSES, Ensemble, OneVsRestSVM
 
 LABEL_TOLERANCE = 0  # ONNX labels must equal the in-memory model's on every validation card
 PROBABILITY_TOLERANCE = 1e-4
@@ -128,11 +128,44 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int, single_precision_kernel: b
 
 
 
+def ensemble_to_onnx(model: Ensemble, n_features: int, single_precision_kernel: bool = True) -> bytes:
+    """The ensemble as one ONNX graph: every member's graph (:func:`to_onnx`) on the shared
+    ``features``, its names prefixed ``m<i>_``, then the Mean of their ``probabilities`` and its
+    ArgMax for the label. One graph, one session: the service serves an ensemble as any model."""
+    protos = []
+    for i, (kind, member) in enumerate(model.members):
+        graph_bytes = svm_to_onnx(member, n_features, single_precision_kernel) if kind == "svm" else \
+            to_onnx(kind, member, n_features)
+        protos.append(onnx.compose.add_prefix(onnx.load_from_string(graph_bytes), f"m{i}_", rename_inputs=False))
+    nodes = [node for proto in protos for node in proto.graph.node]
+    inits = [init for proto in protos for init in proto.graph.initializer]
+    nodes += [helper.make_node("Mean", [f"m{i}_probabilities" for i in range(len(protos))], ["probabilities"]),
+              helper.make_node("ArgMax", ["probabilities"], ["label"], axis=1, keepdims=0)]
+    graph = helper.make_graph(
+        nodes, "rodpump_ensemble",
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [None, n_features])],
+        [helper.make_tensor_value_info("label", TensorProto.INT64, [None]),
+         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, [None, N_CLASSES])],
+        inits,
+    )
+    opsets: dict[str, int] = {}
+    for proto in protos:
+        for opset in proto.opset_import:
+            opsets[opset.domain] = max(opsets.get(opset.domain, 0), opset.version)
+    combined = helper.make_model(graph, opset_imports=[helper.make_opsetid(d, v) for d, v in sorted(opsets.items())],
+                                 producer_name="rodpump")
+    combined.ir_version = max(proto.ir_version for proto in protos)
+    onnx.checker.check_model(combined)
+    return combined.SerializeToString()
+
+
 def to_onnx(kind: str, model, n_features: int) -> bytes:
     if kind == "elm":
         return elm_to_onnx(model, n_features)
     if kind == "svm":
         return svm_to_onnx(model, n_features)
+    if kind == ENSEMBLE:
+        return ensemble_to_onnx(model, n_features)
     from skl2onnx import to_onnx as skl_to_onnx  # noqa: PLC0415 - heavy import, only when exporting
 
     options = {id(model.steps[-1][1]): {"zipmap": False}}
@@ -161,14 +194,15 @@ def onnx_session(onnx_bytes: bytes):
 def verified_export(kind: str, model, onnx_bytes: bytes, X: np.ndarray) -> tuple[bytes, dict]:
     """The model's ONNX graph ``onnx_bytes`` (:func:`to_onnx`) and its :func:`verify_export`
     check on the validation features ``X``. An SVM's single-precision kernel can move the label
-    of a card whose two likeliest conditions are within about 1e-6; then the SVM is exported
-    again in double precision throughout (slower to serve, exact), and checked again."""
+    of a card whose two likeliest conditions are within about 1e-6; then the SVM (or the
+    ensemble with an SVM in it) is exported again in double precision throughout (slower to
+    serve, exact), and checked again."""
     try:
         return onnx_bytes, verify_export(model, onnx_bytes, X)
     except ExportMismatch:
-        if kind != "svm":
+        if kind != "svm" and not (kind == ENSEMBLE and "svm" in model.kinds):
             raise
-    onnx_bytes = svm_to_onnx(model, X.shape[1], single_precision_kernel=False)
+    onnx_bytes = (svm_to_onnx if kind == "svm" else ensemble_to_onnx)(model, X.shape[1], single_precision_kernel=False)
     return onnx_bytes, verify_export(model, onnx_bytes, X) | {"kernel": "double precision"}
 
 

@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from rodpump import onnx_export
-from rodpump.classifiers import CLASSIFIERS, evaluate, fit, optimised_params, predicted_labels
+from rodpump.classifiers import CLASSIFIERS, ENSEMBLE, Ensemble, evaluate, fit, optimised_params, predicted_labels
 from rodpump.conditions import CONDITION_IDS
 from rodpump.confidence import fit_confidence
 from rodpump.features import IMPROVED
@@ -34,17 +34,21 @@ def train_and_store(
     activate: bool | Callable[[str], str | None] = True,
     progress: Callable[[str, float], None] | None = None,
     card_sets=None,
+    shifted_set=None,
     measurement_error: dict | None = None,
     extra_meta: dict | None = None,
 ) -> dict:
     """Train every (classifier, feature set) candidate on cards simulated near ``well``'s
-    operating point, keep the best by accuracy on a separate validation set (another seed, 1.5 x
-    wider perturbation), export it to ONNX, check the export on the whole validation set, write
+    operating point, average each feature set's classifiers into an ensemble
+    (:class:`rodpump.classifiers.Ensemble`), keep the ensemble most accurate on a separate
+    validation set (another seed, 1.5 x wider perturbation), export it to ONNX, check the export on the whole validation set, write
     a new version to ``store`` under ``model_name`` and (optionally) activate it. ``activate`` may
     be a function of the new version that activates it where it should and returns None, or
     returns why it did not.
 
     ``card_sets`` (training, validation) replaces the simulation (the fleet model brings its own);
+    ``shifted_set``, cards of other wells than the training set's, is where the probabilities'
+    temperature is fitted instead of the validation set (:func:`rodpump.confidence.fit_confidence`);
     ``measurement_error`` replaces :data:`rodpump.dataset.MEASUREMENT_ERROR` (a well whose noise
     level was measured on its cards).
     """
@@ -90,7 +94,27 @@ def train_and_store(
                                    "model": model, "metrics": metrics, "ga_history": history,
                                    "training_accuracy": float(np.mean(predicted_labels(model, X_train) == y_train))})
                 report("training", 0.55 + 0.3 * len(candidates) / total)
-    best = max(candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
+    # the served model: each feature set's classifiers averaged (rodpump.classifiers.Ensemble, the
+    # best run of each where the genetic search ran too), on the feature set whose ensemble is the
+    # most accurate on the validation cards; each member alone stays a candidate, for the record
+    served_candidates = []
+    for kind in feature_sets:
+        X_train, X_valid = features[kind]
+        runs = [c for c in candidates if c["feature_set"] == kind]
+        members = [max((c for c in runs if c["classifier"] == clf), key=lambda c: c["metrics"]["accuracy"])
+                   for clf in classifiers]
+        if len(members) == 1:
+            served_candidates.append(members[0])
+            continue
+        ensemble = Ensemble([(c["classifier"], c["model"]) for c in members])
+        served_candidates.append({
+            "classifier": ENSEMBLE, "feature_set": kind, "model": ensemble, "ga_history": None,
+            "training": "genetic" if any(c["training"] == "genetic" for c in members) else "plain",
+            "members": [{"classifier": c["classifier"], "training": c["training"]} for c in members],
+            "metrics": evaluate(ensemble, X_valid, y_valid),
+            "training_accuracy": float(np.mean(predicted_labels(ensemble, X_train) == y_train))})
+    candidates += [c for c in served_candidates if c["classifier"] == ENSEMBLE]
+    best = max(served_candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
     report("exporting", 0.85)
     X_valid = features[best["feature_set"]][1]
     onnx_bytes = onnx_export.to_onnx(best["classifier"], best["model"], X_valid.shape[1])
@@ -99,15 +123,22 @@ def train_and_store(
     # calibration and the out-of-distribution threshold on the validation cards, from the
     # probabilities as the service will get them (the exported graph's, float32)
     served = onnx_export.onnx_session(onnx_bytes).run(["probabilities"], {"features": X_valid.astype(np.float32)})[0]
-    calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid, served, y_valid)
+    shifted = None
+    if shifted_set is not None:
+        X_shifted = card_features(best["feature_set"], shifted_set.position, shifted_set.load, **static)
+        shifted = (onnx_export.onnx_session(onnx_bytes).run(["probabilities"], {"features": X_shifted.astype(np.float32)})[0],
+                   np.array([index[c] for c in shifted_set.condition]), "cards of other wells than the training set's")
+    calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid, served, y_valid,
+                                      shifted=shifted)
     report("activating", 0.95)
     summary = lambda c: {k: c[k] for k in ("classifier", "feature_set", "training", "training_accuracy")} | {  # noqa: E731
         "validation_accuracy": c["metrics"]["accuracy"], "validation_macro_accuracy": c["metrics"]["macro_accuracy"],
-        "ga_history": c["ga_history"]}
+        "ga_history": c["ga_history"]} | ({"members": c["members"]} if "members" in c else {})
     meta = {
         "feature_version": FEATURE_VERSION,
         "feature_set": best["feature_set"],
         "classifier": best["classifier"],
+        **({"members": best["members"]} if "members" in best else {}),
         "training": best["training"],
         "classes": list(CONDITION_IDS),
         "n_features": int(X_valid.shape[1]),

@@ -1,6 +1,7 @@
 """The classifiers (one-vs-rest SVM, its Platt calibration) and the genetic search."""
 
 import numpy as np
+import pytest
 from sklearn.calibration import CalibratedClassifierCV
 from sklearn.svm import SVC
 
@@ -43,3 +44,14 @@ def test_the_genetic_search_holds_out_a_quarter_of_each_condition(classifier_dat
     for seed in (100, 1):  # 100: a random quarter of all would leave a condition one card to fit on
         params, history = classifiers.optimised_params("svm", X[keep], y[keep], np.random.default_rng(seed))
         assert params["C"] > 0 and history
+
+
+def test_an_ensemble_averages_its_members_probabilities(classifier_data):
+    _, _, X, y, Xv, yv = classifier_data
+    members = [(kind, classifiers.fit(kind, X, y)) for kind in ("elm", "svm")]
+    ensemble = classifiers.Ensemble(members)
+    expected = (members[0][1].predict_proba(Xv) + members[1][1].predict_proba(Xv)) / 2
+    assert np.allclose(ensemble.predict_proba(Xv), expected)
+    assert (ensemble.predict(Xv) == expected.argmax(axis=1)).all() and ensemble.kinds == ["elm", "svm"]
+    with pytest.raises(ValueError):
+        classifiers.Ensemble([])

@@ -160,3 +160,22 @@ def test_training_like_cards_are_inside_and_far_cards_outside(classifier_data):
     assert (ood_scores(far, params) > 1.5 * params["threshold"]).all()
     assert calibration["method"] == "temperature" and calibration["temperature"] > 0
     assert calibration["ece_after"] <= calibration["ece_before"] + 0.02
+
+
+def test_a_temperature_fitted_on_shifted_cards_says_how_often_the_model_is_right_there():
+    """A model right on its own population but less often on other wells' cards: calibrated on
+    its validation set it stays as sure as it was; calibrated on the shifted cards, its
+    probabilities soften to how often it is right there, and the ECE there falls."""
+    rng = np.random.default_rng(3)
+    z, labels = synthetic(3000)
+    X = rng.normal(size=(3000, 4))
+    own = _softmax(z)  # calibrated on its own population
+    # other wells: the same confidence, but a third of the answers point to a random class
+    wrong = rng.uniform(size=3000) < 0.35
+    shifted_labels = np.where(wrong, rng.integers(0, 16, 3000), labels)
+    plain, _ = fit_confidence(X, labels, X, own, labels)
+    shifted, _ = fit_confidence(X, labels, X, own, labels, shifted=(own, shifted_labels, "other wells"))
+    assert plain["fitted_on"] == "validation set" and plain["temperature"] == pytest.approx(1.0, abs=0.1)
+    assert shifted["fitted_on"] == "other wells" and shifted["temperature"] > 1.3
+    assert shifted["ece_after"] < 0.5 * shifted["ece_before"]
+    assert expected_calibration_error(own, shifted_labels) == pytest.approx(shifted["ece_before"])

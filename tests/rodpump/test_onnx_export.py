@@ -62,3 +62,19 @@ def test_an_svm_export_that_moves_a_label_is_made_again_in_double_precision(clas
     with pytest.raises(onnx_export.ExportMismatch):  # other classifiers get no second try
         onnx_export.verified_export("elm", elm, onnx_export.to_onnx("elm", other, X.shape[1]), Xv)
 
+
+
+def test_an_ensemble_is_one_graph_that_averages_its_members(classifier_data):
+    """The ensemble's graph answers the mean of its members' probabilities, each member's graph
+    inside it as it would be alone."""
+    _, _, X, y, Xv, _ = classifier_data
+    X = X.astype(np.float32).astype(float)
+    members = [(kind, classifiers.fit(kind, X, y)) for kind in classifiers.CLASSIFIERS]
+    ensemble = classifiers.Ensemble(members)
+    onnx_bytes, check = onnx_export.verified_export("ensemble", ensemble, onnx_export.to_onnx("ensemble", ensemble, X.shape[1]), Xv)
+    assert check["label_mismatches"] == 0 and check["max_probability_difference"] <= 1e-4
+    labels, probabilities = onnx_export.onnx_session(onnx_bytes).run(None, {"features": Xv.astype(np.float32)})
+    alone = [onnx_export.onnx_session(onnx_export.to_onnx(kind, model, X.shape[1])).run(
+        ["probabilities"], {"features": Xv.astype(np.float32)})[0] for kind, model in members]
+    assert np.allclose(probabilities, np.mean(alone, axis=0), atol=1e-6)
+    assert (labels == probabilities.argmax(axis=1)).all()

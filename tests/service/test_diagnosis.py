@@ -43,11 +43,11 @@ def test_training_job_stores_and_activates_a_model(http, trained, model_dir):
     models = http.get(f"/v1/wells/{WELL_ID}/models").json()
     assert models["active"] == job["result"]["version"] == "v0001"
     version = models["versions"][0]
-    assert version["classifier"] in ("bpnn", "elm", "svm")
+    assert version["classifier"] == "ensemble"  # the three classifiers of the best feature set, averaged
     assert version["feature_set"] in ("ifd", "icm", "ifcc")
     assert version["validation"]["accuracy"] > 0.9
     assert set(version["validation"]["per_class_recall"]) == set(CONDITION_IDS)
-    assert len(version["candidates"]) == 9
+    assert len(version["candidates"]) == 12  # 3 classifiers x 3 feature sets, and each set's ensemble
     meta = json.loads((model_dir / WELL_ID / "v0001" / "meta.json").read_text())
     assert meta["export_check"]["label_mismatches"] == 0
     assert meta["export_check"]["max_probability_difference"] <= 1e-4

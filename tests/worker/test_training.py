@@ -33,8 +33,14 @@ def test_training_run_stores_an_active_version(data, tmp_path):
                                       feature_sets=("ifd", "icm"), progress=lambda s, f: stages.append(s))
     assert store.active_version("w") == result["version"] == "v0001"
     meta = store.active("w").meta
-    assert meta["feature_set"] in ("ifd", "icm") and len(meta["candidates"]) == 4
-    assert meta["validation"]["accuracy"] == max(c["validation_accuracy"] for c in meta["candidates"])
+    # four single classifiers and the ensemble of each feature set's two; the most accurate
+    # ensemble is served, as one ONNX graph
+    assert meta["feature_set"] in ("ifd", "icm") and len(meta["candidates"]) == 6
+    ensembles = [c for c in meta["candidates"] if c["classifier"] == "ensemble"]
+    assert len(ensembles) == 2 and all(c["members"] == [{"classifier": "elm", "training": "plain"},
+                                                        {"classifier": "svm", "training": "plain"}] for c in ensembles)
+    assert meta["classifier"] == "ensemble" and meta["members"] == ensembles[0]["members"]
+    assert meta["validation"]["accuracy"] == max(c["validation_accuracy"] for c in ensembles)
     # calibrated on the validation cards, with a distance to the training cards for the service
     calibration, ood = meta["probability_calibration"], meta["ood"]
     assert calibration["method"] == "temperature" and calibration["temperature"] == result["temperature"] > 0
@@ -52,9 +58,15 @@ def test_genetic_optimisation_is_compared_with_plain_training(data, tmp_path):
     store = ModelStore(tmp_path)
     result = training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm", "svm"),
                                       feature_sets=("ifd",), optimise=True)
-    modes = {(c["classifier"], c["training"]) for c in result["candidates"]}
+    modes = {(c["classifier"], c["training"]) for c in result["candidates"] if c["classifier"] != "ensemble"}
     assert modes == {("elm", "plain"), ("elm", "genetic"), ("svm", "plain"), ("svm", "genetic")}
+    # the ensemble takes the more accurate run of each classifier
+    (ensemble,) = [c for c in result["candidates"] if c["classifier"] == "ensemble"]
+    for member in ensemble["members"]:
+        runs = {c["training"]: c["validation_accuracy"] for c in result["candidates"]
+                if c["classifier"] == member["classifier"]}
+        assert runs[member["training"]] == max(runs.values())
     for c in result["candidates"]:
-        if c["training"] == "genetic":
+        if c["training"] == "genetic" and c["classifier"] != "ensemble":
             history = c["ga_history"]
             assert history == sorted(history, reverse=True)  # the elite never gets worse
