@@ -11,7 +11,8 @@ of the simulated population against the field, never against its labels.
 
 Scoring (issue 12): the 10 labels that map onto our conditions; DOUBLE_VALVE_LEAKAGE is right
 when answered as either valve leak; an ``uncertain`` answer counts as wrong in ``accuracy`` and
-is left out of ``accuracy_when_certain``; ``fillage_family_recall`` counts gas influence and
+is left out of ``accuracy_when_certain``; ``top_candidate_accuracy`` takes every answer's first
+candidate, abstained or not; ``fillage_family_recall`` counts gas influence and
 fluid pound as one answer for GAS_EFFECTIVE and LIQUID_NOT_ENOUGH; ``ece`` is the expected
 calibration error of the top answer's probability on the scored cards (10 equal-width bins;
 :func:`rodpump.confidence.expected_calibration_error`).
@@ -104,6 +105,9 @@ def scores(cards: list[dict], answers: list[dict]) -> dict:
         "per_label_recall": per_label,
         "uncertain_share": round(float(uncertain.mean()), 4),
         "accuracy_when_certain": round(float(right[~uncertain].mean()), 4) if (~uncertain).any() else None,
+        # the first candidate whether or not the answer abstained: how well the model ranks, apart
+        # from whether it says it is sure
+        "top_candidate_accuracy": round(float(top_right.mean()), 4),
         "ece": round(expected_calibration_error(probabilities, np.where(top_right, top, -1)), 4),
         "confusion": {label: dict(sorted(row.items(), key=lambda kv: -kv[1])) for label, row in confusion.items()},
     }
