@@ -115,6 +115,23 @@ FIELD_PREVALENCE: dict[str, float] = {c: 1.0 for c in CONDITION_IDS} | {"normal"
                      "plunger_out_of_barrel", "sand_production")}
 
 
+#: Conditions a card's shape alone does not tell apart: what a model whose features carry no
+#: static loads (the fleet model: the ``shape`` set, normalised to the card's bounding box) can
+#: only answer as "one of these" (README, "What a card alone cannot tell"). An answer is given,
+#: not abstained, when its condition's group together reaches the probability threshold
+#: (rodpump.confidence.uncertain); its probability and candidates still say how it splits.
+#: - incomplete fillage: gas influence and a fluid pound differ only in how sharply the load
+#:   drops on the downstroke (compressed gas, or a partly empty barrel), and where one ends is
+#:   a convention of fillage (API RP 11L; the field's operators draw it elsewhere than our
+#:   simulator, docs/field.md);
+#: - a band of load with little or no fluid load: a parted rod, a standing or traveling valve
+#:   that no longer closes and a leaking tubing, told apart by the band's level against the
+#:   well's static loads F_smin and F_smax, which a box-normalised card has lost.
+SHAPE_ALIKE: tuple[tuple[str, ...], ...] = (
+    ("gas_influence", "insufficient_liquid"),
+    ("rod_parting", "standing_valve_failure", "traveling_valve_failure", "tubing_leak"),
+)
+
 def condition(condition_id: str) -> Condition:
     """The condition with this id; ``KeyError`` naming the known ids otherwise."""
     try:

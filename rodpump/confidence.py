@@ -25,6 +25,8 @@ pure numpy on arrays; the parameters are plain lists in a model's ``meta.json``
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.optimize import minimize_scalar
 
@@ -184,11 +186,20 @@ def ood_from_meta(meta: dict | None) -> dict | None:
 
 
 def uncertain(probabilities: np.ndarray, scores: np.ndarray | None, min_probability: float,
-              ood_limit: float | None) -> np.ndarray:
+              ood_limit: float | None, alike: Sequence[Sequence[int]] = ()) -> np.ndarray:
     """Which cards (B,) abstain: a top (calibrated) probability below ``min_probability``, or an
     out-of-distribution score above ``ood_limit`` (None: no distance check, as for a model trained
-    before it had one)."""
-    low = np.asarray(probabilities).max(axis=1) < min_probability
+    before it had one). ``alike``: groups of class indices the model cannot tell apart
+    (:data:`rodpump.conditions.SHAPE_ALIKE`); where the top class is in one, the group's summed
+    probability is what must reach ``min_probability``: a card sure to be one of them is
+    answered, its probabilities saying how it splits."""
+    probabilities = np.asarray(probabilities)
+    top = probabilities.argmax(axis=1)
+    support = probabilities.max(axis=1)
+    for group in alike:
+        members = list(group)
+        support = np.where(np.isin(top, members), probabilities[:, members].sum(axis=1), support)
+    low = support < min_probability
     if scores is None or ood_limit is None:
         return low
     return low | ~(np.asarray(scores) <= ood_limit)  # a NaN score is far too

@@ -141,7 +141,8 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
 
     The probabilities are calibrated by the model's temperature and put under the model's
     condition prior where it has one (the fleet model: how common each condition is); a card is answered ``uncertain``
-    (rodpump.confidence) when its top probability is below ``min_probability`` or its
+    (rodpump.confidence) when its top probability (or, for a model that cannot tell its
+    condition from the alike ones, their sum: LoadedModel.alike) is below ``min_probability`` or its
     out-of-distribution score above the model's threshold times ``ood_scale`` (models trained
     before they had these: temperature 1, no distance check)."""
     out: list = [m if isinstance(m, ApiError) else None for m in models]
@@ -172,7 +173,7 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
             ood = model.ood
             scores = None if ood is None else ood_scores(features[members], ood)
             abstain = uncertain(probabilities, scores, min_probability,
-                                None if ood is None else ood["threshold"] * ood_scale).tolist()
+                                None if ood is None else ood["threshold"] * ood_scale, model.alike).tolist()
             top = top_candidates(probabilities).tolist()
             rounded = np.round(probabilities, 5).tolist()
             score_list = [None] * len(members) if scores is None else \

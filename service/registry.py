@@ -27,7 +27,7 @@ import numpy as np
 import onnxruntime as ort
 
 from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError, Store, without_paths
-from rodpump.conditions import CONDITION_IDS
+from rodpump.conditions import CONDITION_IDS, SHAPE_ALIKE
 from rodpump.confidence import ood_from_meta
 from rodpump.features import FEATURE_VERSION
 
@@ -71,6 +71,17 @@ class LoadedModel:
         if not prior:
             return None
         return np.array([float(prior.get(c, 1.0)) for c in self.meta.get("classes", CONDITION_IDS)])
+
+    @cached_property
+    def alike(self) -> list[list[int]]:
+        """The groups of its classes a model whose features carry no static loads (the fleet
+        model's ``shape`` set) cannot tell apart, as class indices
+        (rodpump.conditions.SHAPE_ALIKE; rodpump.confidence.uncertain); none for a model
+        normalised by its well's static loads."""
+        if self.meta.get("static_loads"):
+            return []
+        classes = list(self.meta.get("classes", CONDITION_IDS))
+        return [[classes.index(c) for c in group if c in classes] for group in SHAPE_ALIKE]
 
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         labels, probabilities = self.session.run(

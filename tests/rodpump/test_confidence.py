@@ -101,6 +101,16 @@ def test_abstention_and_candidates():
     assert top_candidates(p, 2).tolist() == [[0, 1], [0, 1], [0, 1]]
 
 
+def test_a_card_sure_to_be_one_of_alike_conditions_is_answered():
+    """Classes 0 and 1 alike: a 0.35 / 0.33 split between them is answered (0.68 together), a
+    top class outside the group is not helped by it, and a group the top class is not in counts
+    for nothing."""
+    p = np.array([[0.35, 0.33, 0.32, 0.0], [0.05, 0.30, 0.35, 0.30], [0.30, 0.05, 0.35, 0.30]])
+    assert uncertain(p, None, 0.4, None).tolist() == [True, True, True]
+    assert uncertain(p, None, 0.4, None, alike=[(0, 1)]).tolist() == [False, True, True]
+    assert uncertain(p, None, 0.4, None, alike=[(0, 1), (2, 3)]).tolist() == [False, False, False]
+
+
 def test_mahalanobis_to_the_nearest_centroid_on_gaussian_classes():
     rng = np.random.default_rng(1)
     centres = rng.normal(0, 5, (4, 6))

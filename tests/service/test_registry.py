@@ -106,3 +106,15 @@ def test_the_api_sizes_the_lru_by_model_sessions(tmp_path):
 
     app = create_app(Settings(_env_file=None, model_dir=tmp_path, model_sessions=3))
     assert app.state.registry.max_sessions == 3
+
+
+def test_only_a_model_without_static_loads_has_alike_conditions():
+    """The fleet model (``shape``: no static loads) answers gas influence and pound as one family;
+    a well's model normalised by its static loads tells them apart."""
+    from rodpump.conditions import CONDITION_IDS
+    from service.registry import LoadedModel
+
+    fleet = LoadedModel(FLEET, "v0001", {"static_loads": {}, "classes": list(CONDITION_IDS)}, None, fleet=True)
+    assert [CONDITION_IDS[k] for k in fleet.alike[0]] == ["gas_influence", "insufficient_liquid"]
+    well = LoadedModel("w", "v0001", {"static_loads": {"static_load_min": 1e4, "fluid_load": 2e4}}, None)
+    assert well.alike == []
