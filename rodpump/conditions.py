@@ -132,6 +132,7 @@ SHAPE_ALIKE: tuple[tuple[str, ...], ...] = (
     ("rod_parting", "standing_valve_failure", "traveling_valve_failure", "tubing_leak"),
 )
 
+
 def condition(condition_id: str) -> Condition:
     """The condition with this id; ``KeyError`` naming the known ids otherwise."""
     try:

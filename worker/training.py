@@ -120,16 +120,18 @@ def train_and_store(
     onnx_bytes = onnx_export.to_onnx(best["classifier"], best["model"], X_valid.shape[1])
     report("validating", 0.9)
     onnx_bytes, check = onnx_export.verified_export(best["classifier"], best["model"], onnx_bytes, X_valid)
-    # calibration and the out-of-distribution threshold on the validation cards, from the
-    # probabilities as the service will get them (the exported graph's, float32)
-    served = onnx_export.onnx_session(onnx_bytes).run(["probabilities"], {"features": X_valid.astype(np.float32)})[0]
+    # calibration and the out-of-distribution threshold on the validation cards (or the temperature
+    # on the shifted set), from the probabilities as the service will get them (the exported
+    # graph's, float32)
+    session = onnx_export.onnx_session(onnx_bytes)
+    served_probabilities = lambda X: session.run(["probabilities"], {"features": X.astype(np.float32)})[0]  # noqa: E731
     shifted = None
     if shifted_set is not None:
         X_shifted = card_features(best["feature_set"], shifted_set.position, shifted_set.load, **static)
-        shifted = (onnx_export.onnx_session(onnx_bytes).run(["probabilities"], {"features": X_shifted.astype(np.float32)})[0],
-                   np.array([index[c] for c in shifted_set.condition]), "cards of other wells than the training set's")
-    calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid, served, y_valid,
-                                      shifted=shifted)
+        shifted = (served_probabilities(X_shifted), np.array([index[c] for c in shifted_set.condition]),
+                   "cards of other wells than the training set's")
+    calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid,
+                                      served_probabilities(X_valid), y_valid, shifted=shifted)
     report("activating", 0.95)
     summary = lambda c: {k: c[k] for k in ("classifier", "feature_set", "training", "training_accuracy")} | {  # noqa: E731
         "validation_accuracy": c["metrics"]["accuracy"], "validation_macro_accuracy": c["metrics"]["macro_accuracy"],
