@@ -42,9 +42,11 @@ def api_command(host: str, port: int, settings, workers: int | None = None,
     (None: as long as they take). The HTTP parser is ``http_parser``: h11 (the default) refuses a
     request head over ``max_header_bytes`` while it arrives (``h11_max_incomplete_event_size``);
     httptools reads a head of any size (the app then answers 431). uvicorn has no header read
-    timeout: ``max_connections`` (``limit_concurrency``) bounds what slow clients can hold."""
+    timeout: the parser runs inside service.head_timeout.HeadTimeoutProtocol, which closes a
+    connection whose head takes longer than ``header_timeout_s``; ``max_connections``
+    (``limit_concurrency``) bounds how many slow clients are held meanwhile."""
     command = [sys.executable, "-m", "uvicorn", "service.asgi:app", "--host", host, "--port", str(port),
-               "--no-access-log", "--http", settings.http_parser,
+               "--no-access-log", "--http", "service.head_timeout:HeadTimeoutProtocol",
                "--h11-max-incomplete-event-size", str(settings.max_header_bytes),
                "--timeout-keep-alive", str(settings.keep_alive_timeout_s),
                "--limit-concurrency", str(settings.max_connections)]

@@ -82,6 +82,9 @@ class Settings(BaseSettings):
         "h11", description="the API's HTTP/1.1 parser: h11 bounds a request head to MAX_HEADER_BYTES as it "
         "arrives; httptools is faster but reads a head of any size before the app refuses it (behind a proxy "
         "that bounds heads)")
+    header_timeout_s: float = Field(
+        10.0, gt=0, description="a request's head must have arrived this long after the connection opened, or "
+        "after the first byte of a later request, else the connection is closed [s]")
     body_timeout_s: float = Field(
         30.0, gt=0, description="a request's body must have arrived this long after its head, else 408 "
         "body_timeout and the connection closed [s]")
@@ -89,7 +92,7 @@ class Settings(BaseSettings):
         5, ge=1, description="an idle keep-alive connection is closed this long after its last response [s]")
     max_connections: int = Field(
         1000, ge=1, description="open connections (and requests in progress) each API process takes; more: 503. "
-        "Bounds what slow clients can hold: there is no header read timeout (docs/operations.md)")
+        "Bounds how many slow clients are held while HEADER_TIMEOUT_S and BODY_TIMEOUT_S run")
     max_simulation_cards: int = Field(400, ge=1, description="most cards one simulation job may make")
     simulate_timeout_s: int = Field(300, ge=10, description="RQ timeout of a simulation job [s]")
     max_queued_jobs: int = Field(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import socket
@@ -156,7 +157,7 @@ def test_queues_are_bounded_and_a_repeated_simulation_is_the_queued_job(redis_se
 
 # --- slow and oversized clients: the API as rodpump serve starts it (`rodpump api`, uvicorn) ---
 
-HEADER_BYTES, BODY_TIMEOUT_S, KEEP_ALIVE_S = 4096, 1.0, 1
+HEADER_BYTES, BODY_TIMEOUT_S, KEEP_ALIVE_S, HEADER_TIMEOUT_S = 4096, 1.0, 1, 1.5
 SLACK_S = 2.0  # [s] beyond a bound, for a shared machine's scheduling
 
 
@@ -166,7 +167,7 @@ def bounded_api(redis_server, tmp_path_factory):
     logs = tmp_path_factory.mktemp("bounded")
     api = ApiProcess(redis_server.url, logs / "api.log", logs / "models", API_KEYS="k-bounded:scada",
                      MAX_HEADER_BYTES=str(HEADER_BYTES), BODY_TIMEOUT_S=str(BODY_TIMEOUT_S),
-                     KEEP_ALIVE_TIMEOUT_S=str(KEEP_ALIVE_S))
+                     KEEP_ALIVE_TIMEOUT_S=str(KEEP_ALIVE_S), HEADER_TIMEOUT_S=str(HEADER_TIMEOUT_S))
     yield api
     api.stop()
 
@@ -238,7 +239,8 @@ def test_a_trickled_body_without_a_key_is_401_before_the_body(bounded_api):
 def httptools_api(redis_server, tmp_path_factory):
     logs = tmp_path_factory.mktemp("httptools")
     api = ApiProcess(redis_server.url, logs / "api.log", logs / "models", API_KEYS="k-bounded:scada",
-                     MAX_HEADER_BYTES=str(HEADER_BYTES), HTTP_PARSER="httptools")
+                     MAX_HEADER_BYTES=str(HEADER_BYTES), HTTP_PARSER="httptools",
+                     HEADER_TIMEOUT_S=str(HEADER_TIMEOUT_S))
     yield api
     api.stop()
 
@@ -272,8 +274,8 @@ def test_a_header_within_the_limit_is_served(bounded_api):
 
 
 def test_a_trickled_header_is_closed_once_it_passes_the_size_bound(bounded_api):
-    """uvicorn has no header read timeout: what bounds a trickled head is its size (refused once
-    past MAX_HEADER_BYTES) and MAX_CONNECTIONS (below)."""
+    """A head trickled fast enough to beat HEADER_TIMEOUT_S is still refused once past
+    MAX_HEADER_BYTES."""
     with socket.create_connection(("127.0.0.1", bounded_api.port)) as sock:
         sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: t\r\nX-Padding: ")
         started, answer = time.monotonic(), b""
@@ -288,6 +290,64 @@ def test_a_trickled_header_is_closed_once_it_passes_the_size_bound(bounded_api):
                 break
         rest, _ = read_until_closed(sock, SLACK_S)
     assert status_of(answer + rest) == 400, (answer + rest)[:300]
+
+
+def trickle_until_closed(sock: socket.socket, data: bytes, every_s: float, timeout: float) -> tuple[bytes, float]:
+    """Send ``data`` a byte every ``every_s`` [s] until the server closes the connection (an
+    AssertionError if it is still open after ``timeout`` [s]); what it sent, and when it closed."""
+    started, received = time.monotonic(), b""
+    sock.settimeout(every_s)
+    for i in itertools.count():
+        assert time.monotonic() - started < timeout, f"still open after {timeout} s"
+        try:
+            sock.sendall(data[i % len(data):i % len(data) + 1])
+            chunk = sock.recv(65536)
+        except TimeoutError:
+            continue
+        except (BrokenPipeError, ConnectionResetError):
+            break
+        if not chunk:
+            break
+        received += chunk
+    return received, time.monotonic() - started
+
+
+@pytest.mark.parametrize("parser", ["h11", "httptools"])
+def test_a_trickled_header_is_closed_at_the_header_timeout(request, parser):
+    """A head arriving a byte at a time, never complete, is closed HEADER_TIMEOUT_S after the
+    connection opened, unanswered: uvicorn alone held it for good (a byte cancels its keep-alive)."""
+    api = request.getfixturevalue("bounded_api" if parser == "h11" else "httptools_api")
+    with socket.create_connection(("127.0.0.1", api.port)) as sock:
+        answer, took = trickle_until_closed(sock, b"GET /healthz HTTP/1.1\r\nHost: t\r\nX-Slow: aaaa",
+                                            0.1, HEADER_TIMEOUT_S + SLACK_S)
+    assert answer == b"" and HEADER_TIMEOUT_S * 0.9 <= took, (answer[:200], took)
+
+
+def test_a_silent_connection_is_closed_at_the_header_timeout(bounded_api):
+    with socket.create_connection(("127.0.0.1", bounded_api.port)) as sock:
+        answer, took = read_until_closed(sock, HEADER_TIMEOUT_S + SLACK_S)
+    assert answer == b"" and took >= HEADER_TIMEOUT_S * 0.9, took
+
+
+def test_a_kept_alive_connection_owes_each_head_in_time(bounded_api):
+    """Requests with bodies (by length and chunked) on one connection are served, their bodies
+    not taken for heads; then a later head trickled from its first byte is closed in time."""
+    body = b'{"position": [0, 1, 2, 1], "load": [1, 2, 2, 1]}'
+    requests = (b"POST /v1/diagnose HTTP/1.1\r\nHost: t\r\nX-API-Key: k-bounded\r\nContent-Type: application/json\r\n"
+                b"Content-Length: %d\r\n\r\n%s" % (len(body), body),
+                b"POST /v1/diagnose HTTP/1.1\r\nHost: t\r\nX-API-Key: k-bounded\r\nContent-Type: application/json\r\n"
+                b"Transfer-Encoding: chunked\r\n\r\n%x;note=1\r\n%s\r\n0\r\nX-Trailer: t\r\n\r\n" % (len(body), body))
+    with socket.create_connection(("127.0.0.1", bounded_api.port)) as sock:
+        for wire in requests:
+            for part in (wire[:20], wire[20:]):  # a head in two reads, in time
+                sock.sendall(part)
+                time.sleep(0.3)
+            sock.settimeout(5)
+            answer = sock.recv(65536)
+            assert status_of(answer) == 422, answer[:300]  # a card too short: refused by the app, served
+        time.sleep(KEEP_ALIVE_S / 2)  # idle between requests: the keep-alive's bound, not the head's
+        answer, took = trickle_until_closed(sock, b"GET /healthz HTTP/1.1\r\n", 0.1, HEADER_TIMEOUT_S + SLACK_S)
+    assert took >= HEADER_TIMEOUT_S * 0.9 and answer == b"", (answer[:200], took)
 
 
 def test_slow_clients_hold_at_most_max_connections(redis_server, tmp_path):
