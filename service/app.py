@@ -40,7 +40,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.redis = connect_redis(settings.redis_url)
         app.state.batcher = CardBatcher(lambda items: diagnose_submitted(
             app.state.redis, app.state.registry, settings, app.state.metrics, items),
-            timeout_s=settings.intake_timeout_s)
+            timeout_s=settings.intake_timeout_s, in_flight=settings.intake_batches_in_flight)
         app.state.batcher.start()
         app.state.intake = Intake(app.state.batcher, app.state.redis, settings, app.state.registry, app.state.metrics)
         # Everything imported and built so far lives as long as the process. Left to the cyclic

@@ -48,6 +48,9 @@ class Settings(BaseSettings):
     card_history_limit: int = Field(5000, ge=10, description="cards kept per well in the history (oldest dropped)")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch (more: 413); "
                                  "its body may be this many times BATCH_CARD_BYTES, at least MAX_BODY_BYTES")
+    intake_batches_in_flight: int = Field(
+        2, ge=1, le=8, description="micro-batches of posted cards diagnosed at once: while one waits on Redis, "
+        "the next is diagnosed")
     intake_timeout_s: float = Field(10.0, gt=0, description="a card posted alone and not answered within this "
                                     "(Redis stalled) gets 503 intake_timeout [s]")
     min_probability: float = Field(

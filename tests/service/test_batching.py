@@ -144,3 +144,34 @@ def test_per_card_errors_stay_with_their_card():
 
     outcomes = outcomes_of(handle, 3)
     assert outcomes[0] == 0 and outcomes[2] == 2 and str(outcomes[1]) == "card 1"
+
+
+def test_a_batch_waiting_on_the_store_does_not_hold_the_next_one():
+    """With two batches in flight, a batch whose handler is blocked (on Redis, say) leaves the
+    next batch to be diagnosed meanwhile; with one, the next waits for it."""
+    def scenario(in_flight: int) -> list:
+        release, done = threading.Event(), []
+
+        def handle(items):
+            if "slow" in items:
+                release.wait(5)
+            done.extend(items)
+            return list(items)
+
+        async def go():
+            batcher = CardBatcher(handle, in_flight=in_flight)
+            batcher.start()
+            slow = asyncio.ensure_future(batcher.submit("slow"))
+            await asyncio.sleep(0.05)  # the slow batch has started
+            fast = asyncio.ensure_future(batcher.submit("fast"))
+            await asyncio.sleep(0.3)
+            seen = list(done)
+            release.set()
+            assert await asyncio.gather(slow, fast) == ["slow", "fast"]
+            await batcher.stop()
+            return seen
+
+        return run(go())
+
+    assert scenario(2) == ["fast"]
+    assert scenario(1) == []
