@@ -175,19 +175,25 @@ class Ensemble:
     Pritzel and Blundell 2017, "Simple and scalable predictive uncertainty estimation using deep
     ensembles", NeurIPS; Ovadia et al. 2019, "Can you trust your model's uncertainty?
     Evaluating predictive uncertainty under dataset shift", NeurIPS: ensembles were the best
-    calibrated under shift of every method compared). ``members``: (kind, fitted model) pairs."""
+    calibrated under shift of every method compared). ``members``: (kind, fitted model) pairs;
+    ``weights``: each member's weight in the mean (equal by default), so that a kind trained from
+    several random starts weighs what one member of another kind does."""
 
-    def __init__(self, members: list[tuple[str, object]]):
+    def __init__(self, members: list[tuple[str, object]], weights: list[float] | None = None):
         if not members:
             raise ValueError("an ensemble needs at least one member")
         self.members = list(members)
+        weights = [1.0] * len(self.members) if weights is None else [float(w) for w in weights]
+        if len(weights) != len(self.members) or min(weights) <= 0:
+            raise ValueError("an ensemble needs one positive weight per member")
+        self.weights = [w / sum(weights) for w in weights]
 
     @property
     def kinds(self) -> list[str]:
         return [kind for kind, _ in self.members]
 
     def predict_proba(self, X) -> np.ndarray:
-        return np.mean([model.predict_proba(X) for _, model in self.members], axis=0)
+        return np.average([model.predict_proba(X) for _, model in self.members], axis=0, weights=self.weights)
 
     def predict(self, X) -> np.ndarray:
         return np.argmax(self.predict_proba(X), axis=1)

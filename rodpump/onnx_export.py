@@ -130,8 +130,8 @@ def svm_to_onnx(model: OneVsRestSVM, n_features: int, single_precision_kernel: b
 
 def ensemble_to_onnx(model: Ensemble, n_features: int, single_precision_kernel: bool = True) -> bytes:
     """The ensemble as one ONNX graph: every member's graph (:func:`to_onnx`) on the shared
-    ``features``, its names prefixed ``m<i>_``, then the Mean of their ``probabilities`` and its
-    ArgMax for the label. One graph, one session: the service serves an ensemble as any model."""
+    ``features``, its names prefixed ``m<i>_``, then the mean of their ``probabilities`` (weighted
+    by the members' weights where they differ) and its ArgMax for the label. One graph, one session: the service serves an ensemble as any model."""
     protos = []
     for i, (kind, member) in enumerate(model.members):
         graph_bytes = svm_to_onnx(member, n_features, single_precision_kernel) if kind == "svm" else \
@@ -139,8 +139,15 @@ def ensemble_to_onnx(model: Ensemble, n_features: int, single_precision_kernel: 
         protos.append(onnx.compose.add_prefix(onnx.load_from_string(graph_bytes), f"m{i}_", rename_inputs=False))
     nodes = [node for proto in protos for node in proto.graph.node]
     inits = [init for proto in protos for init in proto.graph.initializer]
-    nodes += [helper.make_node("Mean", [f"m{i}_probabilities" for i in range(len(protos))], ["probabilities"]),
-              helper.make_node("ArgMax", ["probabilities"], ["label"], axis=1, keepdims=0)]
+    outputs = [f"m{i}_probabilities" for i in range(len(protos))]
+    if len(set(model.weights)) == 1:
+        nodes.append(helper.make_node("Mean", outputs, ["probabilities"]))
+    else:  # the weighted mean: each member's probabilities times its (normalised) weight, summed
+        for i, weight in enumerate(model.weights):
+            inits.append(helper.make_tensor(f"ensemble_weight_{i}", TensorProto.FLOAT, [1], [weight]))
+            nodes.append(helper.make_node("Mul", [outputs[i], f"ensemble_weight_{i}"], [f"ensemble_weighted_{i}"]))
+        nodes.append(helper.make_node("Sum", [f"ensemble_weighted_{i}" for i in range(len(protos))], ["probabilities"]))
+    nodes.append(helper.make_node("ArgMax", ["probabilities"], ["label"], axis=1, keepdims=0))
     graph = helper.make_graph(
         nodes, "rodpump_ensemble",
         [helper.make_tensor_value_info("features", TensorProto.FLOAT, [None, n_features])],

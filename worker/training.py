@@ -20,6 +20,15 @@ from rodpump.features import IMPROVED
 # A whole training run: simulate, features, candidates, export, verify, store, activate
 
 
+#: Random starts of each plain member of a served ensemble whose kind starts at random (the
+#: ELM's input weights, the BPNN's initial weights: RANDOM_STARTS; the SVM's decision function is
+#: its data's alone), ``train_and_store``'s ``initialisations``. Their randomness decides much of
+#: what they answer on a card unlike their training cards (docs/models.md): averaged over three
+#: starts, bench/accuracy.py's mean macro accuracy rose on the same training and test cards.
+INITIALISATIONS = 3
+RANDOM_STARTS = ("elm", "bpnn")
+
+
 def train_and_store(
     well,
     store,
@@ -37,6 +46,7 @@ def train_and_store(
     shifted_set=None,
     measurement_error: dict | None = None,
     extra_meta: dict | None = None,
+    initialisations: int = INITIALISATIONS,
 ) -> dict:
     """Train every (classifier, feature set) candidate on cards simulated near ``well``'s
     operating point, average each feature set's classifiers into an ensemble
@@ -50,7 +60,9 @@ def train_and_store(
     ``shifted_set``, cards of other wells than the training set's, is where the probabilities'
     temperature is fitted instead of the validation set (:func:`rodpump.confidence.fit_confidence`);
     ``measurement_error`` replaces :data:`rodpump.dataset.MEASUREMENT_ERROR` (a well whose noise
-    level was measured on its cards).
+    level was measured on its cards). ``initialisations``: each plain member of the served
+    ensemble trained from that many random starts (the ELM's input weights, the BPNN's initial
+    weights, the SVM's calibration folds), all of them members.
     """
     from rodpump.dataset import MEASUREMENT_ERROR, simulated_card_set  # noqa: PLC0415
     from rodpump.features import FEATURE_VERSION, card_features  # noqa: PLC0415
@@ -115,6 +127,20 @@ def train_and_store(
             "training_accuracy": float(np.mean(predicted_labels(ensemble, X_train) == y_train))})
     candidates += [c for c in served_candidates if c["classifier"] == ENSEMBLE]
     best = max(served_candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
+    if best["classifier"] == ENSEMBLE and initialisations > 1:
+        # the plain members of a random initialisation trained from more starts, each kind then
+        # weighing in the mean what it did with one
+        X_train, X_valid = features[best["feature_set"]]
+        restarted = [m["classifier"] for m in best["members"] if m["training"] == "plain" and m["classifier"] in RANDOM_STARTS]
+        extra = [(kind, fit(kind, X_train, y_train, random_state=seed + start))
+                 for start in range(1, initialisations) for kind in restarted]
+        weights = [1.0 / initialisations if kind in restarted else 1.0 for kind in best["model"].kinds] + \
+            [1.0 / initialisations] * len(extra)
+        ensemble = Ensemble(best["model"].members + extra, weights)
+        members = best["members"] + [{"classifier": kind, "training": "plain"} for kind, _ in extra]
+        best = best | {"model": ensemble, "metrics": evaluate(ensemble, X_valid, y_valid),
+                       "members": [m | {"weight": round(w, 6)} for m, w in zip(members, ensemble.weights)],
+                       "training_accuracy": float(np.mean(predicted_labels(ensemble, X_train) == y_train))}
     report("exporting", 0.85)
     X_valid = features[best["feature_set"]][1]
     onnx_bytes = onnx_export.to_onnx(best["classifier"], best["model"], X_valid.shape[1])

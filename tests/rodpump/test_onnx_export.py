@@ -78,3 +78,21 @@ def test_an_ensemble_is_one_graph_that_averages_its_members(classifier_data):
         ["probabilities"], {"features": Xv.astype(np.float32)})[0] for kind, model in members]
     assert np.allclose(probabilities, np.mean(alone, axis=0), atol=1e-6)
     assert (labels == probabilities.argmax(axis=1)).all()
+
+
+def test_a_weighted_ensemble_graph_answers_the_weighted_mean(classifier_data):
+    """Members of unequal weight (a kind from several random starts): the graph's probabilities
+    are the weighted mean of the members', as the in-memory ensemble's."""
+    _, _, X, y, Xv, _ = classifier_data
+    X = X.astype(np.float32).astype(float)
+    members = [("svm", classifiers.fit("svm", X, y))] + [("elm", classifiers.fit("elm", X, y, random_state=s))
+                                                         for s in range(3)]
+    ensemble = classifiers.Ensemble(members, [1.0, 1 / 3, 1 / 3, 1 / 3])
+    assert ensemble.weights == pytest.approx([0.5, 1 / 6, 1 / 6, 1 / 6])
+    onnx_bytes, check = onnx_export.verified_export("ensemble", ensemble, onnx_export.to_onnx("ensemble", ensemble, X.shape[1]), Xv)
+    assert check["label_mismatches"] == 0 and check["max_probability_difference"] <= 1e-4
+    _, probabilities = onnx_export.onnx_session(onnx_bytes).run(None, {"features": Xv.astype(np.float32)})
+    alone = [model.predict_proba(Xv) for _, model in members]
+    assert np.allclose(probabilities, 0.5 * alone[0] + (alone[1] + alone[2] + alone[3]) / 6, atol=1e-4)
+    with pytest.raises(ValueError):
+        classifiers.Ensemble(members, [1.0, 0.0, 1.0, 1.0])

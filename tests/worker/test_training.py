@@ -30,7 +30,8 @@ def test_training_run_stores_an_active_version(data, tmp_path):
     store = ModelStore(tmp_path)
     stages = []
     result = training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm", "svm"),
-                                      feature_sets=("ifd", "icm"), progress=lambda s, f: stages.append(s))
+                                      feature_sets=("ifd", "icm"), progress=lambda s, f: stages.append(s),
+                                      initialisations=1)
     assert store.active_version("w") == result["version"] == "v0001"
     meta = store.active("w").meta
     # four single classifiers and the ensemble of each feature set's two; the most accurate
@@ -51,6 +52,22 @@ def test_training_run_stores_an_active_version(data, tmp_path):
     assert np.array(ood["centroids"]).shape == (16, meta["n_features"])
     assert ["features", "training", "exporting", "validating", "activating", "done"] == \
         [s for i, s in enumerate(stages) if s != "training" or stages[i - 1] != "training"][:6]
+
+
+def test_the_served_ensemble_averages_several_random_starts(data, tmp_path):
+    """Each plain member of the served ensemble is trained from INITIALISATIONS random starts, all
+    of them members of the one exported (and verified) graph."""
+    well, sets, *_ = data
+    store = ModelStore(tmp_path)
+    result = training.train_and_store(well, store, "w", card_sets=sets, classifiers=("elm", "svm"),
+                                      feature_sets=("ifd",), initialisations=3)
+    meta = store.active("w").meta
+    # the ELM from three starts, each a third of its share; the SVM once (no random start)
+    assert [m["classifier"] for m in meta["members"]] == ["elm", "svm", "elm", "elm"]
+    assert [m["weight"] for m in meta["members"]] == pytest.approx([1 / 6, 1 / 2, 1 / 6, 1 / 6], abs=1e-6)
+    assert meta["export_check"]["label_mismatches"] == 0 and meta["export_check"]["cards"] == len(sets[1].condition)
+    assert result["validation_accuracy"] == meta["validation"]["accuracy"]
+    assert training.INITIALISATIONS == 3  # the training job's default
 
 
 def test_genetic_optimisation_is_compared_with_plain_training(data, tmp_path):
