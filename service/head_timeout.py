@@ -29,6 +29,7 @@ HEAD_END = b"\r\n\r\n"
 #: what of a head the framer keeps to read its body's length; a longer head is refused by the
 #: parser (h11) or the app (431) anyway, and its connection is no longer framed
 MAX_FRAMED_HEAD = 256 * 1024
+LINE_READ = 4096  # bytes looked at at once for a chunk-size or trailer line's end
 
 
 class RequestFramer:
@@ -74,10 +75,10 @@ class RequestFramer:
             if len(self.head) > MAX_FRAMED_HEAD:
                 self.state = "unframed"
             return view[:0]
-        rest = memoryview(bytes(self.head[end + 4:]))
+        used = end + 4 - (len(self.head) - view.nbytes)  # of this read's bytes, those of the head
         self._body_of(bytes(self.head[:end]))
         self.head.clear()
-        return rest
+        return view[used:]
 
     def _body_of(self, head: bytes) -> None:
         fields = {}
@@ -97,13 +98,15 @@ class RequestFramer:
             self.state = "idle"
 
     def _line(self, view: memoryview) -> memoryview:
-        data = bytes(view)
+        # a line at most LINE_READ at a time: a read may hold many chunks, and copying all of
+        # what is left of it for each chunk's size line would cost its square
+        data = bytes(view[:LINE_READ])
         end = data.find(b"\n")
         if end < 0:
             self.line += data
             if len(self.line) > MAX_FRAMED_HEAD:
                 self.state = "unframed"
-            return view[:0]
+            return view[len(data):]
         line = bytes(self.line + data[:end]).rstrip(b"\r")
         self.line.clear()
         if self.state == "trailers":

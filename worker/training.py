@@ -61,8 +61,8 @@ def train_and_store(
     temperature is fitted instead of the validation set (:func:`rodpump.confidence.fit_confidence`);
     ``measurement_error`` replaces :data:`rodpump.dataset.MEASUREMENT_ERROR` (a well whose noise
     level was measured on its cards). ``initialisations``: each plain member of the served
-    ensemble trained from that many random starts (the ELM's input weights, the BPNN's initial
-    weights, the SVM's calibration folds), all of them members.
+    ensemble whose kind starts at random (:data:`RANDOM_STARTS`) trained from that many starts,
+    all of them members, together weighing what one member of another kind does.
     """
     from rodpump.dataset import MEASUREMENT_ERROR, simulated_card_set  # noqa: PLC0415
     from rodpump.features import FEATURE_VERSION, card_features  # noqa: PLC0415
@@ -89,6 +89,12 @@ def train_and_store(
         for kind in feature_sets
     }
     report("training", 0.55)
+
+    def judged(model, kind: str) -> dict:  # a candidate's model with its accuracies on its feature set
+        X_train, X_valid = features[kind]
+        return {"model": model, "metrics": evaluate(model, X_valid, y_valid),
+                "training_accuracy": float(np.mean(predicted_labels(model, X_train) == y_train))}
+
     rng = np.random.default_rng(seed)
     candidates = []
     total = len(feature_sets) * len(classifiers) * (2 if optimise else 1)
@@ -101,17 +107,14 @@ def train_and_store(
                 runs.append(("genetic", params, history))
             for training_mode, params, history in runs:
                 model = fit(clf, X_train, y_train, params, random_state=seed)
-                metrics = evaluate(model, X_valid, y_valid)
                 candidates.append({"classifier": clf, "feature_set": kind, "training": training_mode,
-                                   "model": model, "metrics": metrics, "ga_history": history,
-                                   "training_accuracy": float(np.mean(predicted_labels(model, X_train) == y_train))})
+                                   "ga_history": history, **judged(model, kind)})
                 report("training", 0.55 + 0.3 * len(candidates) / total)
     # the served model: each feature set's classifiers averaged (rodpump.classifiers.Ensemble, the
     # best run of each where the genetic search ran too), on the feature set whose ensemble is the
     # most accurate on the validation cards; each member alone stays a candidate, for the record
     served_candidates = []
     for kind in feature_sets:
-        X_train, X_valid = features[kind]
         runs = [c for c in candidates if c["feature_set"] == kind]
         members = [max((c for c in runs if c["classifier"] == clf), key=lambda c: c["metrics"]["accuracy"])
                    for clf in classifiers]
@@ -120,17 +123,16 @@ def train_and_store(
             continue
         ensemble = Ensemble([(c["classifier"], c["model"]) for c in members])
         served_candidates.append({
-            "classifier": ENSEMBLE, "feature_set": kind, "model": ensemble, "ga_history": None,
+            "classifier": ENSEMBLE, "feature_set": kind, "ga_history": None,
             "training": "genetic" if any(c["training"] == "genetic" for c in members) else "plain",
             "members": [{"classifier": c["classifier"], "training": c["training"]} for c in members],
-            "metrics": evaluate(ensemble, X_valid, y_valid),
-            "training_accuracy": float(np.mean(predicted_labels(ensemble, X_train) == y_train))})
+            **judged(ensemble, kind)})
     candidates += [c for c in served_candidates if c["classifier"] == ENSEMBLE]
     best = max(served_candidates, key=lambda c: (c["metrics"]["accuracy"], c["metrics"]["macro_accuracy"]))
     if best["classifier"] == ENSEMBLE and initialisations > 1:
         # the plain members of a random initialisation trained from more starts, each kind then
         # weighing in the mean what it did with one
-        X_train, X_valid = features[best["feature_set"]]
+        X_train = features[best["feature_set"]][0]
         restarted = [m["classifier"] for m in best["members"] if m["training"] == "plain" and m["classifier"] in RANDOM_STARTS]
         extra = [(kind, fit(kind, X_train, y_train, random_state=seed + start))
                  for start in range(1, initialisations) for kind in restarted]
@@ -138,9 +140,8 @@ def train_and_store(
             [1.0 / initialisations] * len(extra)
         ensemble = Ensemble(best["model"].members + extra, weights)
         members = best["members"] + [{"classifier": kind, "training": "plain"} for kind, _ in extra]
-        best = best | {"model": ensemble, "metrics": evaluate(ensemble, X_valid, y_valid),
-                       "members": [m | {"weight": round(w, 6)} for m, w in zip(members, ensemble.weights)],
-                       "training_accuracy": float(np.mean(predicted_labels(ensemble, X_train) == y_train))}
+        best = best | {"members": [m | {"weight": round(w, 6)} for m, w in zip(members, ensemble.weights)],
+                       **judged(ensemble, best["feature_set"])}
     report("exporting", 0.85)
     X_valid = features[best["feature_set"]][1]
     onnx_bytes = onnx_export.to_onnx(best["classifier"], best["model"], X_valid.shape[1])

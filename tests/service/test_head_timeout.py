@@ -52,3 +52,9 @@ def test_what_it_cannot_frame_it_leaves_to_the_parser():
     assert fed(b"POST / HTTP/1.1\r\nContent-Length: ten\r\n\r\n").state == "unframed"
     assert fed(b"GET / HTTP/1.1\r\nX: " + b"a" * (MAX_FRAMED_HEAD + 1)).state == "unframed"
     assert not fed(b"POST / HTTP/1.1\r\nContent-Length: ten\r\n\r\n").in_head
+
+
+def test_many_chunks_in_one_read_are_framed():
+    chunks = b"".join(b"3\r\nabc\r\n" for _ in range(20000))
+    framer = fed(b"POST / HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\n" + chunks + b"0\r\n\r\nGET")
+    assert framer.in_head
