@@ -135,7 +135,7 @@ def cmd_api(args: argparse.Namespace) -> int:
 
 
 def cmd_train_fleet(args: argparse.Namespace) -> int:
-    from modelstore import FLEET, ModelStore
+    from modelstore import FLEET, FLEET_LOADS, ModelStore
     from rodpump.conditions import FIELD_PREVALENCE
     from rodpump.dataset import fleet_card_set, wells_card_set
     from service.settings import get_settings
@@ -158,17 +158,25 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
                              args.seed + 104729, on_progress=lambda f: bar("simulating", 0.5 + 0.1 * f)) \
         if calibration_wells else None
     store = ModelStore(args.out or get_settings().fleet_model_dir)
-    result = train_and_store(
-        None, store, FLEET, feature_sets=("shape", "fd"), seed=args.seed, card_sets=(training, validation),
-        shifted_set=shifted, progress=bar,
-        extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition, "seed": args.seed,
-                              "calibration_wells": [p.stem for p in calibration_wells],
-                              "calibration_per_condition": CALIBRATION_PER_CONDITION if calibration_wells else 0},
-                    "condition_prior": FIELD_PREVALENCE},
-    )
-    print(f"fleet model {result['version']}: {result['classifier']} on {result['feature_set']}, validation "
-          f"accuracy {result['validation_accuracy']:.3f}, calibration temperature {result['temperature']:.3f}, "
-          f"out-of-distribution threshold {result['ood_threshold']:.2f}, in {store.root / FLEET / result['version']}")
+    # the fleet model of cards that come alone (shape), and the one of cards that come with their
+    # rod string and pump (FLEET_LOADS), from the same simulated cards
+    models = {"shape": (FLEET, ("shape", "fd")), "loads": (FLEET_LOADS, ("shape_loads",))}
+    chosen = list(models) if args.model == "both" else [args.model]
+    for i, kind in enumerate(chosen):
+        name, feature_sets = models[kind]
+        result = train_and_store(
+            None, store, name, feature_sets=feature_sets, seed=args.seed, card_sets=(training, validation),
+            shifted_set=shifted,
+            progress=lambda stage, f, i=i: bar(stage, 0.6 + 0.4 * (i + f) / len(chosen)),
+            extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition, "seed": args.seed,
+                                  "calibration_wells": [p.stem for p in calibration_wells],
+                                  "calibration_per_condition": CALIBRATION_PER_CONDITION if calibration_wells else 0},
+                        "condition_prior": FIELD_PREVALENCE},
+        )
+        print(f"fleet model {name}/{result['version']}: {result['classifier']} on {result['feature_set']}, "
+              f"validation accuracy {result['validation_accuracy']:.3f}, calibration temperature "
+              f"{result['temperature']:.3f}, out-of-distribution threshold {result['ood_threshold']:.2f}, "
+              f"in {store.root / name / result['version']}")
     return 0
 
 
@@ -221,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     fleet.add_argument("--wells", type=int, default=64, help="random wells in the training set")
     fleet.add_argument("--per-condition", type=int, default=4, help="cards per condition per well")
     fleet.add_argument("--out", default=None, help="model store (default: the shipped models/ directory)")
+    fleet.add_argument("--model", choices=("both", "shape", "loads"), default="both",
+                       help="the fleet model of cards alone (shape), of cards with their rod string and pump "
+                       "(loads), or both")
     fleet.add_argument("--calibration-wells", default=str(EXAMPLE_WELLS),
                        help="directory of well JSON files whose simulated cards the probabilities are calibrated on "
                        "(default: examples/wells; empty: the validation set)")

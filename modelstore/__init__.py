@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 FLEET = "fleet"
+FLEET_LOADS = "fleet-loads"  # the fleet model for cards that come with their rod string and pump
 ACTIVE = "ACTIVE"
 VERSION_PATTERN = re.compile(r"v[0-9]{4}")
 # the HTTP API's well id (service.deps.WELL_ID_PATTERN): a letter or digit first, so never "." or

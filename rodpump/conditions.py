@@ -131,6 +131,11 @@ SHAPE_ALIKE: tuple[tuple[str, ...], ...] = (
     ("gas_influence", "insufficient_liquid"),
     ("rod_parting", "standing_valve_failure", "traveling_valve_failure", "tubing_leak"),
 )
+#: What stays alike when the card comes with its string's static loads (the fleet's
+#: ``shape_loads``): the parted rod hangs below the rods' weight, a failed travelling valve
+#: carries the rods alone, a failed standing valve the fluid load as well, a tubing leak less of
+#: it; gas and a pound differ in the card's shape only, as without the loads.
+LOADS_ALIKE: tuple[tuple[str, ...], ...] = SHAPE_ALIKE[:1]
 
 
 def condition(condition_id: str) -> Condition:

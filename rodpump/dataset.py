@@ -8,7 +8,7 @@ benchmark 1.5 x).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -16,7 +16,7 @@ import numpy as np
 from .cards import MeasuredCards, prepare_cards
 from .conditions import CONDITION_IDS, fault_parameters
 from .solver import Perturbation, simulate
-from .wells import Well
+from .wells import FLUID_DEFAULTS, Well, string_and_pump
 
 #: Half-widths of the uniform perturbation of the operating point, as fractions of the well's
 #: value (Perturbation fields): speed and stroke as a controller varies them, submergence as the
@@ -95,7 +95,9 @@ PREPARED_POINTS = 200  # samples per card after preparation (features are taken 
 @dataclass(frozen=True)
 class CardSet:
     """Prepared cards (B, 200) with their labels: ``position`` [m], ``load`` [N], ``condition``
-    ids, ``severity`` [0-1]; ``liquid_rate`` [m3/d] and ``fillage`` from the simulator."""
+    ids, ``severity`` [0-1]; ``liquid_rate`` [m3/d] and ``fillage`` from the simulator; and the
+    static loads [N] of each card's well as its rod string and pump alone give them
+    (:func:`described_static_loads`): ``rod_weight`` and ``pumped_off_fluid_load``."""
 
     position: np.ndarray
     load: np.ndarray
@@ -103,6 +105,24 @@ class CardSet:
     severity: np.ndarray
     liquid_rate: np.ndarray
     fillage: np.ndarray
+    rod_weight: np.ndarray
+    pumped_off_fluid_load: np.ndarray
+
+    @property
+    def described_static_loads(self) -> dict[str, np.ndarray]:
+        """The static loads of :func:`rodpump.features.card_features` for a feature set normalised by
+        what a card's rod string and pump give (``shape_loads``), one per card [N]."""
+        return {"static_load_min": self.rod_weight, "fluid_load": self.pumped_off_fluid_load}
+
+
+def described_static_loads(well: Well) -> tuple[float, float]:
+    """The buoyant rod weight and the pumped-off fluid load [N] of ``well`` as a card of no
+    registered well describes it: its rod string and pump, the liquid at the default density
+    (:class:`rodpump.wells.StringAndPump`; a client seldom knows its well's mixture density).
+    The training sets' cards carry these, so that a model reads a card against the loads it
+    will be given, not the simulator's exact ones."""
+    described = replace(string_and_pump(well), fluid_density=FLUID_DEFAULTS.density)
+    return described.buoyant_rod_weight, described.pumped_off_fluid_load
 
 
 def stuffing_box_friction(position: np.ndarray, friction: np.ndarray | float) -> np.ndarray:
@@ -204,6 +224,7 @@ def simulated_card_set(
         positions, loads = measure(result.position, load, well.fluid_load,
                                    well.buoyant_rod_weight + well.fluid_load, rng, error)
     prepared_position, prepared_load = prepare_cards(MeasuredCards.from_arrays(positions, loads), PREPARED_POINTS)
+    rod_weight, pumped_off_fluid_load = described_static_loads(well)
     return CardSet(
         position=prepared_position,
         load=prepared_load,
@@ -211,6 +232,8 @@ def simulated_card_set(
         severity=severity,
         liquid_rate=result.liquid_rate,
         fillage=result.fillage,
+        rod_weight=np.full(len(ids), rod_weight),
+        pumped_off_fluid_load=np.full(len(ids), pumped_off_fluid_load),
     )
 
 

@@ -12,6 +12,11 @@ Feature sets:
 - ``shape``: all of the directly normalised card at once (FD, CM, its outline in position bins
   and its roughness) and the minimum-to-peak load ratio: the richest description that needs no
   well parameters.
+- ``shape_loads``: the ``shape`` set and where the card sits against static loads that a card
+  of an unregistered well may come with (its rod string and pump: the buoyant rod weight and a
+  pumped-off fluid load, :class:`rodpump.wells.StringAndPump`): its lower, middle and upper load
+  levels (:func:`load_level`) and their outline in 8 position bins per stroke half. A parted rod hangs below the
+  rods' weight, a tubing leak's upper line below the fluid load, which a shape alone cannot tell.
 - ``ifd``, ``icm``, ``ifcc``: the same of the relatively normalised card (Eqs. 32-34, using the
   well's static loads), plus K1 and K2 (Eq. 35), where the card sits (mean, spread and range of
   the relative load), its roughness (burrs) and its outline in 8 position bins per stroke half:
@@ -29,8 +34,12 @@ from .cards import interp_rows, relative_normalise, step_length, unit_normalise
 FEATURE_VERSION = "4"  # 2: roughness above 45 harmonics as well; 3: the load ratio in ``shape``; 4: the
 # simulator the features are learnt from slips, loses pressure at its valves and pounds at the intake
 # pressure (issue 15): a model learnt from the old cards is retrained, not served
-FEATURE_SETS = ("fd", "cm", "fcc", "shape", "ifd", "icm", "ifcc")
+FEATURE_SETS = ("fd", "cm", "fcc", "shape", "shape_loads", "ifd", "icm", "ifcc")
 IMPROVED = ("ifd", "icm", "ifcc")
+NEEDS_STATIC_LOADS = (*IMPROVED, "shape_loads")  # the sets normalised by static loads
+#: A model's ``static_loads`` when each card comes with its own, from its well's described rod
+#: string and pump (the fleet's ``shape_loads``), rather than the one well's it was trained for
+DESCRIBED_STATIC_LOADS = "described"
 HARMONICS = 12  # Fourier descriptors: harmonics +-2 .. +-12 and -1, over |Z_1|
 ARC_POINTS = 128  # arc-length resampling for shape features
 CHAIN_GRID = 32  # Freeman chain code grid cells per axis
@@ -268,6 +277,23 @@ def load_ratio(load: np.ndarray) -> np.ndarray:
     return np.clip(low / np.where(np.abs(high) > 0, high, 1.0), -1.0, 1.0)[:, None]
 
 
+LEVEL_QUANTILES = (0.05, 0.5, 0.95)  # the lower load line, the middle, the upper load line
+LEVEL_LIMIT = 5.0  # [fluid loads] beyond it a card is in another unit, not a pumping card
+
+
+def load_level(load: np.ndarray, rod_weight, fluid_load) -> np.ndarray:
+    """The load over the rods' buoyant weight W_rf, in fluid loads Fo: (F - W_rf) / Fo [-] of
+    cards (B, n), ``rod_weight`` and ``fluid_load`` [N] scalars or (B,); clipped to
+    +-LEVEL_LIMIT. A sound pump's card lies between 0 and 1 (seed Eq. 33's static load lines),
+    a parted rod's below 0, a failed travelling valve's about 0, a failed standing valve's about
+    1, a tubing leak's upper line below 1. Unlike the seed's relative normalisation (Eqs. 32-34,
+    :func:`rodpump.cards.relative_normalise`), not shifted back into 0-1: where the card sits is
+    what is read."""
+    rod_weight = np.asarray(rod_weight, dtype=float)[..., None] if np.ndim(rod_weight) else rod_weight
+    fluid_load = np.asarray(fluid_load, dtype=float)[..., None] if np.ndim(fluid_load) else fluid_load
+    return np.clip((np.asarray(load, dtype=float) - rod_weight) / fluid_load, -LEVEL_LIMIT, LEVEL_LIMIT)
+
+
 def _position_terms(y_relative: np.ndarray) -> np.ndarray:
     """Where the relatively normalised card sits (the DC term of its descriptors): mean, spread
     and range of the relative load."""
@@ -294,8 +320,8 @@ def card_features(
 ) -> np.ndarray:
     """Feature matrix (B, k) of prepared cards ``position`` [m], ``load`` [N] of shape (B, n).
 
-    The improved sets (``ifd``, ``icm``, ``ifcc``) need the well's minimum static load F_smin and
-    fluid load dF [N] (scalars for one well, or one per card).
+    The sets of :data:`NEEDS_STATIC_LOADS` need the well's minimum static load F_smin and fluid
+    load dF [N] (scalars for one well, or one per card).
     """
     if kind not in FEATURE_SETS:
         raise ValueError(f"unknown feature set {kind!r} (known: {', '.join(FEATURE_SETS)})")
@@ -304,13 +330,18 @@ def card_features(
     x = unit_normalise(position)  # Eqs. 30-31; the directly normalised load only where used below
     if kind in _SHAPE:
         return _SHAPE[kind](x, unit_normalise(load))
-    if kind == "shape":
+    if kind in ("shape", "shape_loads"):
         y = unit_normalise(load)
         curve = _Curve(x, y)
-        return np.concatenate([_fourier_descriptors(curve), curve_moments(x, y), _load_line_shares(curve),
-                               roughness(y), branch_profile(x, y), load_ratio(load)], axis=1)
+        shape = np.concatenate([_fourier_descriptors(curve), curve_moments(x, y), _load_line_shares(curve),
+                                roughness(y), branch_profile(x, y), load_ratio(load)], axis=1)
+        if kind == "shape":
+            return shape
     if static_load_min is None or fluid_load is None:
         raise ValueError(f"feature set {kind!r} needs the well's static_load_min and fluid_load")
+    if kind == "shape_loads":
+        level = load_level(load, static_load_min, fluid_load)
+        return np.concatenate([shape, np.quantile(level, LEVEL_QUANTILES, axis=1).T, branch_profile(x, level)], axis=1)
     yr = relative_normalise(load, static_load_min, fluid_load)
     if kind == "icm":
         shape, shares = curve_moments(x, yr), load_line_shares(x, yr)

@@ -798,10 +798,7 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     stroke = f.quantity("stroke_length", "length", maximum=15.0,
                         default=max(unit.trace) - min(unit.trace) if unit.kind == "measured" else None)
     spm = f.quantity("strokes_per_minute", "speed", maximum=30.0)
-    rods_data = f.raw("rod_string", required=True)
-    if not isinstance(rods_data, list) or not rods_data:
-        raise WellError("rod_string", "must be a non-empty list of tapers, top to bottom")
-    rods = tuple(_parse_taper(t, f"rod_string[{i}]") for i, t in enumerate(rods_data))
+    rods = _parse_rod_string(f, "rod_string")
 
     pf = _Fields(f.raw("pump", required=True), "pump")
     pump = Pump(
@@ -851,13 +848,7 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     pumping_hours = _parse_pumping_hours(f)
     f.finish()
 
-    rod_length = sum(t.length for t in rods)
-    rods_end = pump.depth - pump.rod_to_seating_nipple  # where the rods must reach
-    if abs(rod_length - rods_end) > max(1.0, 0.002 * pump.depth):
-        below = f" less {pump.rod_to_seating_nipple:.1f} m to the seating nipple" if pump.rod_to_seating_nipple else ""
-        raise WellError(
-            "rod_string", f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m{below}"
-        )
+    _check_rods_reach_pump(rods, pump, "rod_string")
     discharge = thp + fluid.density * GRAVITY * pump.depth
     if pip >= discharge:
         raise WellError("pump_intake_pressure", "must be below the discharge pressure (no lift)")
@@ -866,6 +857,70 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
         tubing=tubing, fluid=fluid, tubing_head_pressure=thp, casing_pressure=chp,
         pump_intake_pressure=pip, damping=damping, survey=survey, pumping_hours_per_day=pumping_hours,
     )
+
+
+def _parse_rod_string(f: _Fields, path: str) -> tuple[RodTaper, ...]:
+    rods_data = f.raw("rod_string", required=True)
+    if not isinstance(rods_data, list) or not rods_data:
+        raise WellError(path, "must be a non-empty list of tapers, top to bottom")
+    return tuple(_parse_taper(t, f"{path}[{i}]") for i, t in enumerate(rods_data))
+
+
+def _check_rods_reach_pump(rods: tuple[RodTaper, ...], pump: Pump, path: str) -> None:
+    """The tapers must add up to the pump depth less the distance below the rods' end to the
+    seating nipple (within 0.2 %, at least 1 m)."""
+    rod_length = sum(t.length for t in rods)
+    rods_end = pump.depth - pump.rod_to_seating_nipple  # where the rods must reach
+    if abs(rod_length - rods_end) > max(1.0, 0.002 * pump.depth):
+        below = f" less {pump.rod_to_seating_nipple:.1f} m to the seating nipple" if pump.rod_to_seating_nipple else ""
+        raise WellError(path, f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m{below}")
+
+
+@dataclass(frozen=True)
+class StringAndPump:
+    """What a card of an unregistered well may come with: its rod string, its pump's depth
+    ``pump_depth`` [m] and plunger diameter ``plunger_diameter`` [m], and the produced liquid's
+    ``fluid_density`` [kg/m3] (default the Fluid's). Enough for the static loads a card is read
+    against (seed Eq. 33): not for a simulation, which needs the unit, the stroke and the intake."""
+
+    rods: tuple[RodTaper, ...]
+    pump_depth: float
+    plunger_diameter: float
+    fluid_density: float = FLUID_DEFAULTS.density
+
+    @property
+    def buoyant_rod_weight(self) -> float:
+        """W_rf = sum (rho - rho_f) A g L [N] (seed Eq. 33's F_R, a vertical string)."""
+        return sum((t.density - self.fluid_density) * t.area * GRAVITY * t.length for t in self.rods)
+
+    @property
+    def pumped_off_fluid_load(self) -> float:
+        """A_p rho_f g L_p [N]: the fluid load of a pumped-off pump without tubing-head or casing
+        pressure (seed Eq. 33's A_p (p_d - p_s) with the liquid at the intake), an upper estimate
+        of Fo when the fluid level and the surface pressures are not known."""
+        return math.pi * self.plunger_diameter**2 / 4 * self.fluid_density * GRAVITY * self.pump_depth
+
+
+def string_and_pump_from_dict(data: Mapping[str, Any]) -> StringAndPump:
+    """A :class:`StringAndPump` from the parts of a well's dict that describe it (``rod_string``,
+    ``pump.depth``, ``pump.plunger_diameter``, optionally ``pump.rod_to_seating_nipple`` and
+    ``fluid``), keyed and checked as :func:`well_from_dict` keys and checks them."""
+    f = _Fields(data, "")
+    rods = _parse_rod_string(f, "rod_string")
+    pf = _Fields(f.raw("pump", required=True), "pump")
+    pump = Pump(plunger_diameter=pf.quantity("plunger_diameter", "length", minimum=0.01, maximum=0.2),
+                depth=pf.quantity("depth", "length", maximum=6000.0))
+    pump = _parse_pump_below_rods(pf, pump)
+    pf.finish()
+    fluid = _parse_fluid(f.raw("fluid", {}), "fluid")
+    f.finish()
+    _check_rods_reach_pump(rods, pump, "rod_string")
+    return StringAndPump(rods, pump.depth, pump.plunger_diameter, fluid.density)
+
+
+def string_and_pump(well: Well) -> StringAndPump:
+    """The rod string and pump of a registered well, as a card of no well would describe them."""
+    return StringAndPump(well.rods, well.pump.depth, well.pump.plunger_diameter, well.fluid.density)
 
 
 def _parse_pumping_hours(f: _Fields) -> float | None:

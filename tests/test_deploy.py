@@ -16,9 +16,11 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 from cli.main import build_parser
+from modelstore import FLEET, FLEET_LOADS
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+FLEET_MODELS = {FLEET, FLEET_LOADS}  # the shipped models/ holds these only
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
@@ -330,16 +332,18 @@ def test_dockerignore_keeps_local_state_out_of_the_image():
 
 def test_dockerignore_keeps_what_the_image_needs():
     """Everything the Dockerfile COPYs: the packages with service/static/ (the documentation pages'
-    vendored assets), the shipped fleet model, and the lock file."""
+    vendored assets), the shipped fleet models, and the lock file."""
     dockerfile = (ROOT / "Dockerfile").read_text()
     sources = [s for line in re.findall(r"^COPY\s+(.+)$", dockerfile, re.M) for s in line.split()[:-1]]
     assert {"requirements.lock", "service", "models"} <= set(sources)
-    needed = ["models/fleet/ACTIVE", "service/static/swagger-ui/swagger-ui-bundle.js", "service/static/redoc/LICENSE"]
+    needed = ["models/fleet/ACTIVE", "models/fleet-loads/ACTIVE", "service/static/swagger-ui/swagger-ui-bundle.js",
+              "service/static/redoc/LICENSE"]
     for source in sources:
         path = ROOT / source
         files = [p for p in path.rglob("*") if p.is_file()] if path.is_dir() else [path]
         needed += [p.relative_to(ROOT).as_posix() for p in files
-                   if "__pycache__" not in p.parts and not (source == "models" and p.parts[len(ROOT.parts) + 1] != "fleet")]
+                   if "__pycache__" not in p.parts
+                   and not (source == "models" and p.parts[len(ROOT.parts) + 1] not in FLEET_MODELS)]
     assert any(p.startswith("models/fleet/v") for p in needed) and any(p.startswith("service/static/") for p in needed)
     for path in needed:
         assert (ROOT / path).exists(), path

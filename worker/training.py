@@ -13,7 +13,7 @@ from rodpump import onnx_export
 from rodpump.classifiers import CLASSIFIERS, ENSEMBLE, Ensemble, evaluate, fit, optimised_params, predicted_labels
 from rodpump.conditions import CONDITION_IDS
 from rodpump.confidence import fit_confidence
-from rodpump.features import IMPROVED
+from rodpump.features import DESCRIBED_STATIC_LOADS, IMPROVED, NEEDS_STATIC_LOADS
 
 
 # ---------------------------------------------------------------------------------------------
@@ -82,10 +82,13 @@ def train_and_store(
     index = {c: i for i, c in enumerate(CONDITION_IDS)}
     y_train = np.array([index[c] for c in training.condition])
     y_valid = np.array([index[c] for c in validation.condition])
-    static = {} if well is None else {"static_load_min": well.buoyant_rod_weight, "fluid_load": well.fluid_load}
+    # the improved sets read a card against its well's static loads; without a well (the fleet),
+    # ``shape_loads`` reads each card against what its well's rod string and pump give
+    static = None if well is None else {"static_load_min": well.buoyant_rod_weight, "fluid_load": well.fluid_load}
+    loads = lambda cards: cards.described_static_loads if static is None else static  # noqa: E731
     features = {
-        kind: (card_features(kind, training.position, training.load, **static).astype(np.float32).astype(float),
-               card_features(kind, validation.position, validation.load, **static).astype(np.float32).astype(float))
+        kind: (card_features(kind, training.position, training.load, **loads(training)).astype(np.float32).astype(float),
+               card_features(kind, validation.position, validation.load, **loads(validation)).astype(np.float32).astype(float))
         for kind in feature_sets
     }
     report("training", 0.55)
@@ -154,7 +157,7 @@ def train_and_store(
     served_probabilities = lambda X: session.run(["probabilities"], {"features": X.astype(np.float32)})[0]  # noqa: E731
     shifted = None
     if shifted_set is not None:
-        X_shifted = card_features(best["feature_set"], shifted_set.position, shifted_set.load, **static)
+        X_shifted = card_features(best["feature_set"], shifted_set.position, shifted_set.load, **loads(shifted_set))
         shifted = (served_probabilities(X_shifted), np.array([index[c] for c in shifted_set.condition]),
                    "cards of other wells than the training set's")
     calibration, ood = fit_confidence(features[best["feature_set"]][0], y_train, X_valid,
@@ -171,7 +174,8 @@ def train_and_store(
         "training": best["training"],
         "classes": list(CONDITION_IDS),
         "n_features": int(X_valid.shape[1]),
-        "static_loads": static,
+        "static_loads": static if static is not None else
+        DESCRIBED_STATIC_LOADS if best["feature_set"] in NEEDS_STATIC_LOADS else {},
         "training_set": {"cards": int(len(y_train)), "per_condition": per_condition, "seed": seed, "spread": 1.0,
                          "measurement_error": None if card_sets is not None else error},
         "validation_set": {"cards": int(len(y_valid)), "seed": seed + 7919, "spread": 1.5},

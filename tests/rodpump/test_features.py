@@ -3,8 +3,8 @@ import pytest
 
 from rodpump.conditions import fault_parameters
 from rodpump.cards import direct_normalise
-from rodpump.features import (HARMONICS, FEATURE_SETS, _polygon_moments, card_features, fourier_descriptors,
-                              load_line_shares)
+from rodpump.features import (HARMONICS, FEATURE_SETS, LEVEL_LIMIT, _polygon_moments, card_features,
+                              fourier_descriptors, load_level, load_line_shares)
 from rodpump.solver import simulate
 from tests.conftest import load_example
 
@@ -53,8 +53,39 @@ def test_relative_normalisation_keeps_failures_apart():
 def test_unknown_set_and_missing_well_loads():
     with pytest.raises(ValueError, match="unknown feature set"):
         card_features("wavelets", X[None], F[None])
-    with pytest.raises(ValueError, match="static_load_min"):
-        card_features("ifd", X[None], F[None])
+    for kind in ("ifd", "shape_loads"):
+        with pytest.raises(ValueError, match="static_load_min"):
+            card_features(kind, X[None], F[None])
+
+
+def test_load_level_reads_the_card_against_the_static_load_lines():
+    """(F - W_rf) / Fo: 0 on the lower static load line, 1 on the upper, not shifted back into
+    0-1 as the seed's relative normalisation is; a load in another unit is clipped."""
+    rod_weight, fluid_load = 30e3, 20e3
+    lines = np.array([[30e3, 50e3, 40e3, 10e3, 3e9]])
+    assert np.allclose(load_level(lines, rod_weight, fluid_load), [[0.0, 1.0, 0.5, -1.0, LEVEL_LIMIT]])
+    per_card = load_level(np.array([[30e3], [30e3]]), np.array([30e3, 20e3]), np.array([20e3, 10e3]))
+    assert np.allclose(per_card, [[0.0], [1.0]])
+
+
+def test_shape_loads_keep_where_the_failures_sit():
+    """Directly normalised, the bars of a parted rod, a failed travelling and a failed standing
+    valve fill the unit square alike (the ``shape`` set cannot place them); read against the
+    string's static loads (``shape_loads``: the middle load level after the ``shape`` set and the
+    lower line), a parted rod hangs below the rods' weight, a failed travelling valve near it and
+    a failed standing valve near the fluid load above it; a sound pump spans both lines."""
+    well = load_example("seed_well_01")
+    ids = ["rod_parting", "traveling_valve_failure", "standing_valve_failure", "normal"]
+    r = simulate(well, fault_parameters(ids, 0.5))
+    loads = {"static_load_min": well.buoyant_rod_weight, "fluid_load": well.fluid_load}
+    shape = card_features("shape", r.position, r.load)
+    features = card_features("shape_loads", r.position, r.load, **loads)
+    assert np.array_equal(features[:, :shape.shape[1]], shape)
+    lower, middle, upper = features[:, shape.shape[1]:shape.shape[1] + 3].T
+    parted, travelling, standing, normal = middle
+    assert parted < -0.3 < travelling < 0.3 < standing
+    assert standing > 0.7
+    assert lower[3] < 0.15 and upper[3] > 0.85  # the sound pump's card reaches both lines
 
 
 def test_polygon_moments_of_a_rectangle():

@@ -8,7 +8,8 @@ import pytest
 from rodpump.analysis import static_load_lines
 from rodpump.conditions import FaultParameters
 from rodpump.solver import simulate
-from rodpump.wells import GRAVITY, MATERIALS, PumpingUnit, WellError, well_from_dict, well_to_dict
+from rodpump.wells import (GRAVITY, MATERIALS, PumpingUnit, WellError, string_and_pump, string_and_pump_from_dict,
+                           well_from_dict, well_to_dict)
 from tests.conftest import EXAMPLES, load_example
 
 BASE = json.loads((EXAMPLES / "seed_well_01.json").read_text())
@@ -288,3 +289,38 @@ def test_invalid_surveys_name_the_field(change, field):
     with pytest.raises(WellError) as info:
         well_from_dict(data)
     assert info.value.field == field
+
+
+def test_a_described_string_and_pump_give_the_static_loads_by_hand():
+    """W_rf = sum (rho_rod - rho_f) A g L (seed Eq. 33's F_R) and the pumped-off fluid load
+    A_p rho_f g L_p, from the parts of a well's dict a card of no registered well may come with,
+    in any unit; the same as the registered well's rods give."""
+    described = string_and_pump_from_dict({"rod_string": BASE["rod_string"], "pump": BASE["pump"],
+                                           "fluid": {"density_kg_m3": 950}})
+    well = well_from_dict(BASE)
+    rods = sum((t.density - 950) * t.area * GRAVITY * t.length for t in well.rods)
+    assert described.buoyant_rod_weight == pytest.approx(rods, rel=1e-12)
+    assert described.pumped_off_fluid_load == pytest.approx(
+        math.pi * well.pump.plunger_diameter**2 / 4 * 950 * GRAVITY * well.pump.depth, rel=1e-12)
+    assert described == replace(string_and_pump(well), fluid_density=950)
+    field = string_and_pump_from_dict({
+        "rod_string": [{"material": "steel", "diameter_in": 0.875, "length_ft": 3000},
+                       {"material": "steel", "diameter_in": 0.75, "length_ft": 4000}],
+        "pump": {"plunger_diameter_in": 1.5, "depth_ft": 7000}})
+    assert field.fluid_density == 1000.0  # the default liquid
+    assert field.pumped_off_fluid_load / 4.44822 == pytest.approx(0.340 * (1000 / 998.2) * 1.5**2 * 7000, rel=0.01)
+
+
+@pytest.mark.parametrize(("data", "field"), [
+    ({"pump": {"plunger_diameter_m": 0.05, "depth_m": 1000}}, "rod_string"),
+    ({"rod_string": [{"diameter_m": 0.022, "length_m": 1000}], "pump": {"depth_m": 1000}}, "pump.plunger_diameter"),
+    ({"rod_string": [{"diameter_m": 0.022, "length_m": 1000}], "pump": {"plunger_diameter_m": 0.05}}, "pump.depth"),
+    ({"rod_string": [{"diameter_m": 0.022, "length_m": 800}], "pump": {"plunger_diameter_m": 0.05, "depth_m": 1000}},
+     "rod_string"),
+    ({"rod_string": [{"diameter_m": 0.022, "length_m": 1000}], "pump": {"plunger_diameter_m": 0.05, "depth_m": 1000},
+      "stroke_length_m": 3}, "stroke_length_m"),
+])
+def test_a_described_string_and_pump_refuse_what_they_cannot_use(data, field):
+    with pytest.raises(WellError) as caught:
+        string_and_pump_from_dict(data)
+    assert caught.value.field == field

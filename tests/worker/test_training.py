@@ -87,3 +87,27 @@ def test_genetic_optimisation_is_compared_with_plain_training(data, tmp_path):
         if c["training"] == "genetic" and c["classifier"] != "ensemble":
             history = c["ga_history"]
             assert history == sorted(history, reverse=True)  # the elite never gets worse
+
+
+def test_the_fleet_model_of_described_cards_reads_each_against_its_own_wells_loads(tmp_path):
+    """Without a well (the fleet), ``shape_loads`` reads each card against the loads its own
+    well's rod string and pump give (the card set's), and the model says so: the service then
+    takes them from each card, and the parted rod and the valve failures are told apart."""
+    from rodpump.dataset import described_static_loads, fleet_card_set
+    from rodpump.features import DESCRIBED_STATIC_LOADS, card_features
+
+    sets = fleet_card_set(3, 3, seed=4), fleet_card_set(2, 2, seed=5, spread=1.5)
+    assert np.unique(sets[0].rod_weight).size == 3  # one per well
+    store = ModelStore(tmp_path)
+    training.train_and_store(None, store, "fleet-loads", feature_sets=("shape_loads",), classifiers=("svm",),
+                             card_sets=sets)
+    stored = store.active("fleet-loads")
+    assert stored.meta["static_loads"] == DESCRIBED_STATIC_LOADS and stored.meta["feature_set"] == "shape_loads"
+    # the exported graph answers the features of each card taken with its own well's loads
+    session = onnx_export.onnx_session(store.read_onnx(stored))
+    X = card_features("shape_loads", sets[1].position, sets[1].load, **sets[1].described_static_loads)
+    assert session.run(["probabilities"], {"features": X.astype(np.float32)})[0].shape == (len(X), 16)
+    # the loads a card set carries are its wells' described ones, at the default liquid density
+    well = load_example("seed_well_01")
+    one = simulated_card_set(well, 1, seed=0, conditions=("normal",))
+    assert (one.rod_weight[0], one.pumped_off_fluid_load[0]) == described_static_loads(well)
