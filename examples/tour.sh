@@ -63,7 +63,7 @@ echo "== 4. the well's history, and the card's plot (static load lines and the d
 call "$API/v1/wells/$WELL/cards?limit=5" | "$PYTHON" -c 'import json, sys; print([(c["card_id"], c["condition"]) for c in json.load(sys.stdin)["items"]])'
 call "$API/v1/wells/$WELL/cards/tour-c-1/plot.png" -o "$WORK/card.png" && echo "   plot: $(wc -c <"$WORK/card.png") bytes of PNG"
 
-echo "== 5. many wells at once, and a card of no registered well (the fleet model: shape only)"
+echo "== 5. many wells at once, and a card of no registered well (the fleet model: by its shape, or with its rod string and pump)"
 card_of normal tour-c-2 > "$WORK/normal.json"
 "$PYTHON" - "$WORK/card.json" "$WORK/normal.json" "$WELL" >"$WORK/batch.json" <<'EOF'
 import json, sys
@@ -74,6 +74,8 @@ call -X POST "$API/v1/cards:batch" --data @"$WORK/batch.json" \
     | "$PYTHON" -c 'import json, sys; print([r.get("condition", r.get("error")) for r in json.load(sys.stdin)["results"]])'
 "$PYTHON" -c 'import json, sys; c = json.load(open(sys.argv[1])); print(json.dumps({"position": c["position"], "load": c["load"]}))' "$WORK/normal.json" \
     | call -X POST "$API/v1/diagnose" --data @- | field "['condition']"
+"$PYTHON" -c 'import json, sys; c, w = (json.load(open(p)) for p in sys.argv[1:3]); print(json.dumps({"position": c["position"], "load": c["load"], "well": {k: w[k] for k in ("rod_string", "pump")}}))' "$WORK/normal.json" "$ROOT/examples/wells/seed_well_01.json" \
+    | call -X POST "$API/v1/diagnose" --data @- | "$PYTHON" -c 'import json, sys; a = json.load(sys.stdin); print(a["condition"], a["feature_set"])'
 
 echo "== 6. the production rate: fit the simulator's fault parameter of the diagnosed condition to the card"
 job=$(call -X POST "$API/v1/wells/$WELL/cards/tour-c-1/production" | field "['job_id']")

@@ -19,8 +19,8 @@ from rodpump.cards import MeasuredCards, card_qualities, measured_cards, prepare
 from rodpump.conditions import CONDITION_IDS, condition
 from rodpump.confidence import (UNCERTAIN, UNCERTAIN_NAME, calibrated_probabilities, ood_scores, prior_adjusted,
                                 top_candidates, uncertain)
-from rodpump.features import card_features
-from rodpump.wells import UNITS
+from rodpump.features import DESCRIBED_STATIC_LOADS, card_features
+from rodpump.wells import UNITS, StringAndPump, string_and_pump
 
 from .errors import ApiError
 from .timestamps import iso_utc
@@ -36,7 +36,10 @@ LOAD_FACTORS = {unit: UNITS["force"][unit.lower()] for unit in ("N", "kN", "lbf"
 class CheckedCards:
     """The usable cards of a batch, in SI units: as measured (end to end, ``measured``),
     prepared for features (``position`` [m], ``load`` [N], (B, PREPARED_POINTS)), and flagged;
-    with, per card, its well (None for a card of no well) and when its request arrived."""
+    with, per card, its well (None for a card of no well), when its request arrived and the
+    static loads its rod string and pump give (``described_loads`` (B, 2): the buoyant rod
+    weight and the pumped-off fluid load [N], rodpump.wells.StringAndPump; NaN for a card of
+    no well that came without them)."""
 
     card_ids: list[str]
     well_ids: list[str | None]
@@ -47,18 +50,20 @@ class CheckedCards:
     load: np.ndarray
     quality: list[list[str]]
     digests: list[str | None]
+    described_loads: np.ndarray
 
     def __len__(self) -> int:
         return len(self.card_ids)
 
 
-def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: list[datetime]
-                ) -> tuple[CheckedCards, list[ApiError | None]]:
+def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: list[datetime],
+                described: list[StringAndPump | None] | None = None) -> tuple[CheckedCards, list[ApiError | None]]:
     """Validate all ``cards`` at once (a CardError becomes a 422 naming the field), convert them
     to SI, put right what their samples show to be wrong (padding, reverse time order, a negated
     position: :func:`rodpump.cards.measured_cards`), prepare and flag the usable ones, each
     against its own well's stroke and static loads; ``wells`` maps each card's well id to its
-    Well. Returns those and, per card, None or its error. The cards stored are the ones put
+    Well; ``described``, per card, the rod string and pump a card of no well came with (or None).
+    Returns those and, per card, None or its error. The cards stored are the ones put
     right: the history, the production inversion and the well's calibration see the stroke as
     it happened."""
     measured, card_errors = measured_cards(
@@ -77,6 +82,12 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
     known = {w: (wells[w].stroke_length, wells[w].buoyant_rod_weight + wells[w].fluid_load)
              for w in dict.fromkeys(usable_wells) if w is not None}
     strokes, static_max = np.array([known.get(w, (np.nan, np.nan)) for w in usable_wells]).reshape(-1, 2).T
+    strings = {w: _string_loads(string_and_pump(wells[w])) for w in dict.fromkeys(usable_wells) if w is not None}
+    described_loads = np.array([strings[w] if w is not None else _string_loads(described[k] if described else None)
+                                for k, w in zip(usable, usable_wells)]).reshape(-1, 2)
+    # a card of no well checked against its described string's loads (F_smax at most W_rf plus
+    # the pumped-off fluid load, so a load check flags no more than against the well's own)
+    static_max = np.where(np.isnan(static_max), described_loads.sum(axis=1), static_max)
     position, load = prepare_cards(measured, PREPARED_POINTS) if usable else (np.empty((0, PREPARED_POINTS)),) * 2
     new_ids = iter(_new_card_ids(sum(not cards[k].card_id for k in usable)))
     checked = CheckedCards(
@@ -84,8 +95,14 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
         measured_at=stamps, received=[received[k] for k in usable], position=position, load=load,
         quality=card_qualities(measured, strokes, static_max) if usable else [],
         digests=[card_digest(cards[k]) if cards[k].card_id else None for k in usable],
+        described_loads=described_loads,
     )
     return checked, errors
+
+
+def _string_loads(string: StringAndPump | None) -> tuple[float, float]:
+    """The buoyant rod weight and the pumped-off fluid load [N] of a described string and pump."""
+    return (np.nan, np.nan) if string is None else (string.buoyant_rod_weight, string.pumped_off_fluid_load)
 
 
 def card_digest(card) -> str:
@@ -150,11 +167,14 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
 
     def feature_inputs(k):  # the set, and the static loads it is normalised by (improved sets)
         static = models[k].meta.get("static_loads", {})
-        return models[k].meta["feature_set"], tuple(sorted(static))
+        return models[k].meta["feature_set"], static if static == DESCRIBED_STATIC_LOADS else tuple(sorted(static))
 
     for (feature_set, static_names), rows in _groups([feature_inputs(k) for k in served]).items():
         rows = [served[j] for j in rows]
-        loads = {name: np.array([models[k].meta["static_loads"][name] for k in rows]) for name in static_names}
+        if static_names == DESCRIBED_STATIC_LOADS:  # each card's own (its well's or its described string's)
+            loads = dict(zip(("static_load_min", "fluid_load"), cards.described_loads[rows].T))
+        else:
+            loads = {name: np.array([models[k].meta["static_loads"][name] for k in rows]) for name in static_names}
         features = card_features(feature_set, cards.position[rows], cards.load[rows], **loads)
         for members in _groups([id(models[k]) for k in rows]).values():
             model = models[rows[members[0]]]

@@ -81,8 +81,12 @@ CARD_EXAMPLES = {
     "card": {"summary": "a card with its id (idempotent re-posts) and time stamp", "value": CARD},
     "with_times": {"summary": "a card with sample times, no id", "value": CARD_WITH_TIMES},
 }
-DIAGNOSE_EXAMPLES = {"card": {"summary": "a card of no registered well",
-                              "value": {k: v for k, v in CARD.items() if k != "card_id"}}}
+DIAGNOSE_EXAMPLES = {
+    "card": {"summary": "a card of no registered well", "value": {k: v for k, v in CARD.items() if k != "card_id"}},
+    "described": {"summary": "the same card with its well's rod string and pump",
+                  "value": {**{k: v for k, v in CARD.items() if k != "card_id"},
+                            "well": {k: WELL[k] for k in ("rod_string", "pump", "fluid")}}},
+}
 BATCH_EXAMPLES = {"cards": {"summary": "cards of registered wells, each naming its well",
                             "value": {"cards": [{"well_id": WELL_ID, **CARD},
                                                 {"well_id": WELL_ID, **CARD_WITH_TIMES}]}}}

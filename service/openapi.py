@@ -98,7 +98,7 @@ def _model_schemas(*models) -> dict:
 
 def install_openapi(app: FastAPI) -> None:
     """``app.openapi()``: FastAPI's document, completed once, then cached."""
-    from .schemas import CardBatch, CardIn  # noqa: PLC0415
+    from .schemas import CardBatch, CardIn, DiagnoseIn  # noqa: PLC0415
 
     def openapi() -> dict:
         if app.openapi_schema is None:
@@ -107,7 +107,7 @@ def install_openapi(app: FastAPI) -> None:
             schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=routes)
             components = schema.setdefault("components", {})
             # the card routes parse their bodies themselves (for speed): their body models
-            components.setdefault("schemas", {}).update(_model_schemas(CardIn, CardBatch))
+            components.setdefault("schemas", {}).update(_model_schemas(CardIn, DiagnoseIn, CardBatch))
             # the API-key check reads its headers itself (service/deps.py): say so here
             components["securitySchemes"] = {
                 "ApiKey": {"type": "apiKey", "in": "header", "name": "X-API-Key"},

@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from modelstore import ACTIVE, FLEET, ModelStore, ModelStoreError, Store, without_paths
-from rodpump.conditions import CONDITION_IDS, SHAPE_ALIKE
+from modelstore import ACTIVE, FLEET, FLEET_LOADS, ModelStore, ModelStoreError, Store, without_paths
+from rodpump.conditions import CONDITION_IDS, LOADS_ALIKE, SHAPE_ALIKE
 from rodpump.confidence import ood_from_meta
-from rodpump.features import FEATURE_VERSION
+from rodpump.features import DESCRIBED_STATIC_LOADS, FEATURE_VERSION
 
 from .errors import ApiError
 
@@ -76,12 +76,13 @@ class LoadedModel:
     def alike(self) -> list[list[int]]:
         """The groups of its classes a model whose features carry no static loads (the fleet
         model's ``shape`` set) cannot tell apart, as class indices
-        (rodpump.conditions.SHAPE_ALIKE; rodpump.confidence.uncertain); none for a model
-        normalised by its well's static loads."""
-        if self.meta.get("static_loads"):
-            return []
+        (rodpump.conditions.SHAPE_ALIKE; rodpump.confidence.uncertain); fewer for one that reads
+        each card against its described string's loads (``shape_loads``: LOADS_ALIKE); none for a
+        model normalised by its own well's static loads."""
+        static = self.meta.get("static_loads")
+        groups = SHAPE_ALIKE if not static else LOADS_ALIKE if static == DESCRIBED_STATIC_LOADS else ()
         classes = list(self.meta.get("classes", CONDITION_IDS))
-        return [[classes.index(c) for c in group if c in classes] for group in SHAPE_ALIKE]
+        return [[classes.index(c) for c in group if c in classes] for group in groups]
 
     def predict(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         labels, probabilities = self.session.run(
@@ -232,21 +233,23 @@ class ModelRegistry:
         version = self._active_version(self.store, well_id)
         return None if version is None else self.get(well_id, version)
 
-    def _active_fleet(self) -> LoadedModel | None:
+    def _active_fleet(self, name: str = FLEET) -> LoadedModel | None:
         if self.fleet_store is None:
             return None
-        version = self._active_version(self.fleet_store, FLEET)
-        return None if version is None else self.get(FLEET, version, fleet=True)
+        version = self._active_version(self.fleet_store, name)
+        return None if version is None else self.get(name, version, fleet=True)
 
     def for_well(self, well_id: str) -> LoadedModel:
-        """The well's active model, else the fleet model."""
-        model = self.active(well_id) or self._active_fleet()
-        if model is None:
-            raise ApiError(503, "no_model", f"no model for well {well_id!r} and no fleet model in the store")
-        return model
+        """The well's active model, else the fleet model that reads its cards against its rod
+        string and pump (:meth:`fleet` with ``described``)."""
+        return self.active(well_id) or self.fleet(described=True, well_id=well_id)
 
-    def fleet(self) -> LoadedModel:
-        model = self._active_fleet()
+    def fleet(self, described: bool = False, well_id: str | None = None) -> LoadedModel:
+        """The fleet model; with ``described`` (the card comes with its well's rod string and pump)
+        the one that reads each card against their static loads (FLEET_LOADS), where the fleet's
+        store has it."""
+        model = (described and self._active_fleet(FLEET_LOADS)) or self._active_fleet()
         if model is None:
-            raise ApiError(503, "no_model", "no fleet model in the store (run `rodpump train-fleet`)")
+            of = f" for well {well_id!r}" if well_id is not None else ""
+            raise ApiError(503, "no_model", f"no model{of} and no fleet model in the store (run `rodpump train-fleet`)")
         return model

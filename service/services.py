@@ -8,20 +8,20 @@ import uuid
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from functools import lru_cache
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import orjson
 from redis import Redis
 
-from modelstore import FLEET, ModelStore, ModelStoreError, Store, well_digest
+from modelstore import ModelStore, ModelStoreError, Store, well_digest
 
 from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
 from rodpump.cards import prepare_card
 from rodpump.conditions import BY_ID
 from rodpump.confidence import UNCERTAIN
 from rodpump.inversion import FEASIBLE, SECONDS_PER_DAY, pumping_hours_from_stamps
-from rodpump.wells import well_from_dict, well_to_dict
+from rodpump.wells import StringAndPump, well_from_dict, well_to_dict
 
 from . import card_store, diagnosis, store
 from .batching import isolating_failures
@@ -278,23 +278,37 @@ def activate_model(registry, well_id: str, version: str) -> dict:
 OUTDATED = "well_model_outdated"  # the quality flag of a card answered by the fleet for that reason
 
 
-def _models(registry, well_ids, wells: dict) -> tuple[dict, set]:
-    """Each well's model (the fleet model for None and for wells without their own), or the
-    ApiError that keeps its cards from being diagnosed; and the wells whose own model was trained
-    for other parameters than those registered now (the well was replaced by a PUT): those are
-    answered by the fleet model, which needs no well, rather than refused."""
+class SubmittedCard(NamedTuple):
+    """A card as the intake hands it on: its well (None: a card of no well), the card (a CardIn),
+    when its request arrived (perf_counter [s] and the clock), and the rod string and pump a card
+    of no well may come with."""
+
+    well_id: str | None
+    card: Any
+    started: float
+    received: datetime
+    described: StringAndPump | None = None
+
+
+def _models(registry, keys, wells: dict) -> tuple[dict, set]:
+    """The model of each (well id, described) key, or the ApiError that keeps its cards from being
+    diagnosed: a well's own, else the fleet model that reads the well's cards against its string's
+    static loads; for a card of no well (None) the fleet model, that one where the card came with
+    its string (``described``). And the wells whose own model was trained for other parameters than
+    those registered now (the well was replaced by a PUT): those are answered by the fleet model,
+    which needs no model of theirs, rather than refused."""
     models: dict = {}
     outdated = set()
-    for well_id in well_ids:
+    for well_id, described in keys:
         try:
-            model = registry.fleet() if well_id is None else registry.for_well(well_id)
+            model = registry.fleet(described) if well_id is None else registry.for_well(well_id)
             trained_for = model.meta.get("well_digest")  # None: a model from before it was recorded
-            if trained_for is not None and model.name != FLEET and trained_for != registered_digest(wells[well_id]):
-                model = registry.fleet()
+            if trained_for is not None and not model.fleet and trained_for != registered_digest(wells[well_id]):
+                model = registry.fleet(described=True, well_id=well_id)
                 outdated.add(well_id)
-            models[well_id] = model
+            models[well_id, described] = model
         except ApiError as exc:
-            models[well_id] = exc
+            models[well_id, described] = exc
     return models, outdated
 
 
@@ -320,13 +334,14 @@ def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) 
 
 def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
-    (well_id or None, card, started, received); returns a result dict or an exception per item.
+    SubmittedCards (or plain tuples of their fields); returns a result dict or an exception per item.
 
     The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
     feature matrix per feature set, one ONNX call per model, the card quantities of all wells
     in one pass, and at most two Redis round trips: the wells with the re-posted card ids, then
     the new records. A well whose model cannot serve
     fails its own cards only."""
+    items = [SubmittedCard(*item) for item in items]
     results: list = [None] * len(items)
     registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
     keyed = [(w, card.card_id) for w, card, *_ in items if w is not None and card.card_id]
@@ -340,19 +355,20 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     if not fresh:
         metrics.observe_intake(results, [])
         return results
-    checked, errors = diagnosis.check_cards([items[i][1] for i in fresh], [items[i][0] for i in fresh], wells,
-                                            [items[i][3] for i in fresh])
+    checked, errors = diagnosis.check_cards([items[i].card for i in fresh], [items[i].well_id for i in fresh], wells,
+                                            [items[i].received for i in fresh], [items[i].described for i in fresh])
     for i, error in zip(fresh, errors):
         results[i] = error  # a bad card is a 422 whatever its well's model
     todo = [i for i, error in zip(fresh, errors) if error is None]
-    models, outdated = _models(registry, dict.fromkeys(items[i][0] for i in todo), wells)
-    card_models = [models[items[i][0]] for i in todo]
+    model_keys = [(items[i].well_id, items[i].described is not None) for i in todo]
+    models, outdated = _models(registry, dict.fromkeys(model_keys), wells)
+    card_models = [models[key] for key in model_keys]
     for k, well_id in enumerate(checked.well_ids):
         if well_id in outdated:
             checked.quality[k].append(OUTDATED)
     classified = diagnosis.classify(card_models, checked, settings.min_probability, settings.ood_threshold_scale)
     quantities = diagnosis.analyses(checked, wells)
-    records = diagnosis.records(checked, card_models, classified, quantities, [items[i][2] for i in todo])
+    records = diagnosis.records(checked, card_models, classified, quantities, [items[i].started for i in todo])
     for i, outcome in zip(todo, classified):
         if isinstance(outcome, ApiError):
             results[i] = outcome
@@ -366,10 +382,10 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     for i, record in new:
         if i in lost:  # a concurrent post of the same card_id won: answer with what is stored
             results[i] = diagnosis.stored_answer(card_store.get(redis, record["well_id"], record["card_id"]),
-                                                 items[i][1])
+                                                 items[i].card)
         else:
             results[i] = diagnosis.public(record, stored=record["well_id"] is not None)
-            results[i]["latency_ms"] = round(1e3 * (now - items[i][2]), 3)
+            results[i]["latency_ms"] = round(1e3 * (now - items[i].started), 3)
     metrics.observe_intake(results, [record for i, record in new if i not in lost])
     return results
 
@@ -394,7 +410,7 @@ def diagnose_batch(redis, registry, settings, metrics, cards: list) -> dict:
     valid = [i for i, r in enumerate(results) if r is None]
     diagnosed = isolating_failures(
         lambda items: diagnose_submitted(redis, registry, settings, metrics, items),
-        [(cards[i].well_id, cards[i], started, received) for i in valid]) if valid else []
+        [SubmittedCard(cards[i].well_id, cards[i], started, received) for i in valid]) if valid else []
     for i, result in zip(valid, diagnosed):
         results[i] = result
     items = []

@@ -10,14 +10,16 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
+from rodpump.wells import WellError, string_and_pump_from_dict
+
 from ..deps import Limit, Offset, OperatorAccess, ReadAccess, RedisDep, SettingsDep, WellId, require, scada_intake
 from ..routing import DocumentedRoute, Parameter
 from ..errors import validation_error
 from ..examples import BATCH_EXAMPLES, CARD_EXAMPLES, DIAGNOSE_EXAMPLES
 from ..openapi import errors
-from ..schemas import BatchCardIn, BatchResult, CardBatch, CardIn, Diagnosis, JobAccepted
-from ..services import (RefusedCard, card_detail, card_history, card_plot, delete_card, diagnose_batch,
-                        start_production)
+from ..schemas import BatchCardIn, BatchResult, CardBatch, CardIn, DiagnoseIn, Diagnosis, JobAccepted
+from ..services import (RefusedCard, SubmittedCard, card_detail, card_history, card_plot, delete_card,
+                        diagnose_batch, start_production)
 
 # The SCADA card intake (posting cards), many requests a second all day: Starlette routes whose
 # endpoints read their parameters themselves (service/routing.py). The card views are ordinary
@@ -124,7 +126,7 @@ async def post_card(request: Request) -> Response:
     if quantify:  # the inversion is slow work, as POST .../production is: an operator's to ask for
         await operator_check(request)
     card = parse_body(CardIn, await request.body())
-    result = await intake.batcher.submit((well_id, card, started, datetime.now(timezone.utc)))
+    result = await intake.batcher.submit(SubmittedCard(well_id, card, started, datetime.now(timezone.utc)))
     if quantify:  # Redis round trips: off the event loop, as the diagnosis itself
         result["production_job_id"] = await run_in_threadpool(start_production, intake.redis, intake.settings,
                                                               well_id, result["card_id"], intake.metrics,
@@ -163,15 +165,23 @@ async def post_batch(request: Request) -> Response:
 
 
 @intake_post(
-    "/v1/diagnose", response_model=Diagnosis, openapi_extra=_openapi("CardIn", DIAGNOSE_EXAMPLES),
+    "/v1/diagnose", response_model=Diagnosis, openapi_extra=_openapi("DiagnoseIn", DIAGNOSE_EXAMPLES),
     responses=errors(401, 403, 413, 422, 503, why={422: CARD_422, 503: INTAKE_503}),
 )
 async def post_diagnose(request: Request) -> Response:
-    """A card of no registered well: the fleet model's answer (shape only). Not stored."""
+    """A card of no registered well: the fleet model's answer, by the card's shape, or, where the
+    card comes with its well's rod string and pump (``well``), by its shape and its loads against
+    their static loads. Not stored."""
     started = time.perf_counter()
     intake = await scada_intake(request)
-    card = parse_body(CardIn, await request.body())
-    result = await intake.batcher.submit((None, card, started, datetime.now(timezone.utc)))
+    card = parse_body(DiagnoseIn, await request.body())
+    described = None
+    if card.well is not None:
+        try:
+            described = string_and_pump_from_dict(card.well)
+        except WellError as exc:  # named as the body's field
+            raise WellError(f"well.{exc.field}", exc.message) from None
+    result = await intake.batcher.submit(SubmittedCard(None, card, started, datetime.now(timezone.utc), described))
     return Response(orjson.dumps(result), media_type="application/json")
 
 

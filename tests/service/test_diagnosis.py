@@ -219,13 +219,14 @@ def test_a_well_named_fleet_has_its_own_model_and_the_fleet_keeps_its(trained, m
 
     import httpx
 
-    from modelstore import FLEET, ModelStore
+    from modelstore import FLEET, FLEET_LOADS, ModelStore
 
     from .conftest import ApiProcess
 
     well, _, _ = trained
     own = ModelStore(model_dir).active(WELL_ID)
     fleet = ModelStore(Path(__file__).resolve().parents[2] / "models").active(FLEET)
+    fleet_loads = ModelStore(Path(__file__).resolve().parents[2] / "models").active(FLEET_LOADS)
     assert own.meta["feature_set"] != fleet.meta["feature_set"]  # the two answers can be told apart
     shutil.copytree(own.path, tmp_path / "models" / FLEET / own.version)
     ModelStore(tmp_path / "models").activate(FLEET, own.version)
@@ -235,9 +236,11 @@ def test_a_well_named_fleet_has_its_own_model_and_the_fleet_keeps_its(trained, m
             for well_id in (FLEET, "diag-not-fleet"):
                 assert client.put(f"/v1/wells/{well_id}", json=json.loads(WELL_01)).status_code in (200, 201)
             card = measured_cards(well, ["normal"])[0]
-            for answer in (client.post("/v1/diagnose", json=card).json(),
-                           client.post("/v1/wells/diag-not-fleet/cards", json=card).json()):
-                assert (answer["model"], answer["feature_set"]) == ("fleet", fleet.meta["feature_set"]), answer
+            answer = client.post("/v1/diagnose", json=card).json()
+            assert (answer["model"], answer["feature_set"]) == ("fleet", fleet.meta["feature_set"]), answer
+            # a registered well without its own model: the fleet's, reading its cards against its rods' loads
+            answer = client.post("/v1/wells/diag-not-fleet/cards", json=card).json()
+            assert (answer["model"], answer["feature_set"]) == ("fleet", fleet_loads.meta["feature_set"]), answer
             answer = client.post(f"/v1/wells/{FLEET}/cards", json=card).json()
             assert (answer["model"], answer["feature_set"]) == (own.version, own.meta["feature_set"]), answer
     finally:
@@ -251,6 +254,47 @@ def test_diagnose_without_a_well_uses_the_fleet_model(http, trained):
     assert body["stored"] is False  # a card of no well is answered, not kept
     assert body["feature_set"] in ("shape", "fd", "cm", "fcc")
     assert len(body["probabilities"]) == 16
+
+
+def _described(well) -> dict:
+    """What a client knows of a well and sends with a card of no registered well: rods and pump."""
+    return {"rod_string": well_to_dict(well)["rod_string"],
+            "pump": {"plunger_diameter_m": well.pump.plunger_diameter, "depth_m": well.pump.depth}}
+
+
+def test_diagnose_with_the_wells_rod_string_and_pump_reads_the_card_against_their_loads(http, trained):
+    """A card of no registered well that comes with its rod string and pump is answered by the
+    fleet model that reads it against their static loads (``shape_loads``): a parted rod's card,
+    which hangs below the rods' buoyant weight, and a failed travelling valve's, which carries the
+    rods alone, are then placed by their load level; without it, the fleet's ``shape`` model answers."""
+    well, _, _ = trained
+    for condition in ("rod_parting", "standing_valve_failure"):
+        card = measured_cards(well, [condition])[0]
+        alone = http.post("/v1/diagnose", json=card).json()
+        with_loads = http.post("/v1/diagnose", json=card | {"well": _described(well)})
+        assert with_loads.status_code == 200, with_loads.text
+        body = with_loads.json()
+        assert body["model"] == "fleet" and body["feature_set"] == "shape_loads" and body["stored"] is False
+        assert alone["feature_set"] != "shape_loads"
+        assert body["condition"] == condition, sorted(body["probabilities"].items(), key=lambda kv: -kv[1])[:3]
+        assert body["probabilities"][condition] > alone["probabilities"][condition]
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    (lambda w: w["pump"].pop("depth_m"), "well.pump.depth"),
+    (lambda w: w["rod_string"][0].update(length_m=1.0), "well.rod_string"),
+    (lambda w: w.update(stroke_length_m=3.0), "well.stroke_length_m"),
+    (lambda w: w["rod_string"][0].update(material="wood"), "well.rod_string[0].material"),
+])
+def test_a_described_well_that_is_not_one_is_refused_naming_its_field(http, trained, change, field):
+    well, _, _ = trained
+    described = _described(well)
+    change(described)
+    answer = http.post("/v1/diagnose", json=measured_cards(well, ["normal"])[0] | {"well": described})
+    assert answer.status_code == 422, answer.text
+    assert answer.json()["error"]["code"] == "invalid_well" and answer.json()["error"]["field"] == field
+    bad_type = http.post("/v1/diagnose", json=measured_cards(well, ["normal"])[0] | {"well": [1, 2]})
+    assert bad_type.status_code == 422 and bad_type.json()["error"]["field"] == "well"
 
 
 @pytest.mark.parametrize(

@@ -1,10 +1,11 @@
 """The registry of ONNX sessions: the ACTIVE pointer is followed, however fast it moves."""
 
+import shutil
 from pathlib import Path
 
 import pytest
 
-from modelstore import FLEET, ModelStore
+from modelstore import FLEET, FLEET_LOADS, ModelStore
 from service.errors import ApiError
 from service.registry import ModelRegistry
 
@@ -22,7 +23,8 @@ def store(tmp_path):
 
 def test_every_activation_is_seen_at_once(store, tmp_path):
     registry = ModelRegistry(tmp_path, FLEET_DIR)
-    assert registry.for_well("w1").name == FLEET  # nothing active yet: the shipped fleet model
+    # nothing active yet: the shipped fleet model that reads the well's cards against its string's loads
+    assert registry.for_well("w1").name == FLEET_LOADS
     versions = store.versions("w1")
     assert len(versions) == 2
     for version in [*versions, *versions, versions[0]]:  # back and forth within microseconds
@@ -68,6 +70,17 @@ def test_a_well_named_fleet_does_not_take_over_the_fleet_model(tmp_path):
         assert model.fleet and model.label == "fleet" and "note" not in model.meta  # the shipped fleet model
     own = registry.for_well(FLEET)
     assert not own.fleet and own.label == version.version and own.meta["note"] == "the well 'fleet'"
+
+
+def test_the_fleet_model_of_described_cards_falls_back_to_the_shape_model(tmp_path):
+    """A fleet store without FLEET_LOADS (one trained before it, or with ``--model shape``) still
+    answers every card, by shape; one with it reads described cards and registered wells by it."""
+    shutil.copytree(FLEET_DIR / FLEET, tmp_path / "fleet-only" / FLEET)
+    registry = ModelRegistry(tmp_path / "models", tmp_path / "fleet-only")
+    assert {registry.fleet().name, registry.fleet(described=True).name, registry.for_well("w1").name} == {FLEET}
+    shipped = ModelRegistry(tmp_path / "models", FLEET_DIR)
+    assert (shipped.fleet().name, shipped.fleet(described=True).name) == (FLEET, FLEET_LOADS)
+    assert shipped.fleet(described=True).meta["feature_set"] == "shape_loads"
 
 
 def test_the_fleet_store_cannot_be_the_wells_store(tmp_path, monkeypatch):
