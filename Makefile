@@ -54,6 +54,9 @@ bench: $(VENV)/.installed
 	$(PY) bench/train.py
 	$(PY) bench/diagnose.py
 	$(PY) bench/inversion.py
+	$(PY) bench/field.py
+	$(PY) bench/fleet_loads.py
+	$(PY) bench/fleet_scale.py
 
 lint: $(VENV)/.installed
 	$(PY) -m pip install --quiet ruff
