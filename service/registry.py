@@ -116,6 +116,7 @@ class ModelRegistry:
         self._pointer_paths: dict[tuple[Path, str], str] = {}
         self._shared_pointers: dict[str, tuple[float, str | None]] = {}  # well -> (read at [s, monotonic], version)
         self._lock = threading.Lock()
+        self._loading: dict[tuple[bool, str, str], threading.Lock] = {}  # a lock per model being loaded
 
     def _paths_hidden(self, text: str) -> str:
         return without_paths(text, *(s.root for s in (self.store, self.fleet_store) if isinstance(s, ModelStore)))
@@ -165,33 +166,55 @@ class ModelRegistry:
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
+        # A cold load is paid by the cards waiting on it: onnxruntime's graph rewrites take most of
+        # a session's creation (6 ms of 8 for the fleet model) and gain nothing on these small
+        # graphs (the same run time, the same outputs).
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
         return ort.InferenceSession(onnx, options, providers=["CPUExecutionProvider"])
 
     def get(self, name: str, version: str, fleet: bool = False) -> LoadedModel:
-        """Well ``name``'s ``version``, or with ``fleet`` the fleet model's."""
+        """Well ``name``'s ``version``, or with ``fleet`` the fleet model's.
+
+        A model not yet loaded is loaded once, however many threads ask for it at once, and
+        outside the registry's lock: the other micro-batch in flight is not held up by a load
+        it does not need."""
         key = (fleet, name, version)
         with self._lock:  # uncontended, a fraction of a microsecond; the LRU's order needs it
             model = self._cache.get(key)
             if model is not None:
                 self._cache.move_to_end(key)
+            else:
+                loading = self._loading.setdefault(key, threading.Lock())
         if model is None:
-            with self._lock:
-                model = self._cache.get(key)
+            with loading:  # one load per model: those who came meanwhile find it cached
+                with self._lock:
+                    model = self._cache.get(key)
                 if model is None:
-                    store = self.fleet_store if fleet else self.store
                     try:
-                        stored = store.load(name, version)
-                        onnx = store.read_onnx(stored) if stored.meta.get("feature_version") == FEATURE_VERSION \
-                            else b""  # an outdated model is refused by its meta alone (_loaded)
-                    except (ModelStoreError, OSError) as exc:  # the store may come back: not cached
-                        message = self._paths_hidden(str(exc))
-                        raise ApiError(503, "model_store_unavailable", f"model {name}/{version}: {message}") from None
-                    model = self._cache[key] = self._loaded(name, version, stored, onnx, fleet)
-                    while len(self._cache) > self.max_sessions:
-                        self._cache.popitem(last=False)  # the least recently used
+                        model = self._load(name, version, fleet)
+                    finally:
+                        with self._lock:
+                            self._loading.pop(key, None)
+                    with self._lock:
+                        self._cache[key] = model
+                        while len(self._cache) > self.max_sessions:
+                            self._cache.popitem(last=False)  # the least recently used
         if isinstance(model, ApiError):
             raise ApiError(model.status, model.code, model.message)  # a fresh one: no growing traceback
         return model
+
+    def _load(self, name: str, version: str, fleet: bool) -> LoadedModel | ApiError:
+        """The version read from its store and made a session (:meth:`_loaded`); a store that
+        cannot be read raises its 503, not kept: the store may come back."""
+        store = self.fleet_store if fleet else self.store
+        try:
+            stored = store.load(name, version)
+            onnx = store.read_onnx(stored) if stored.meta.get("feature_version") == FEATURE_VERSION \
+                else b""  # an outdated model is refused by its meta alone (_loaded)
+        except (ModelStoreError, OSError) as exc:
+            message = self._paths_hidden(str(exc))
+            raise ApiError(503, "model_store_unavailable", f"model {name}/{version}: {message}") from None
+        return self._loaded(name, version, stored, onnx, fleet)
 
     def _loaded(self, name: str, version: str, stored, onnx: bytes, fleet: bool) -> LoadedModel | ApiError:
         """The version's session, or the error that keeps it from serving (trained on features

@@ -1,6 +1,8 @@
 """The registry of ONNX sessions: the ACTIVE pointer is followed, however fast it moves."""
 
 import shutil
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -111,6 +113,33 @@ def test_sessions_are_an_lru_of_max_sessions(tmp_path):
     assert again is not second and again.version == second.version  # loaded anew
     with pytest.raises(ValueError):
         ModelRegistry(tmp_path, FLEET_DIR, max_sessions=0)
+
+
+def test_a_model_loads_once_and_holds_up_no_other(store, tmp_path, monkeypatch):
+    """Threads asking at once for a model being loaded wait for that one load; a thread wanting a
+    model already loaded gets it meanwhile (the other micro-batch in flight is not held up)."""
+    store.activate("w1", store.versions("w1")[0])
+    registry = ModelRegistry(tmp_path, FLEET_DIR)
+    fleet = registry.fleet()  # loaded before
+    started, release = threading.Event(), threading.Event()
+    sessions = []
+    real_session = registry._session
+
+    def slow_session(onnx):
+        sessions.append(onnx)
+        started.set()
+        assert release.wait(10), "the test's release never came"
+        return real_session(onnx)
+
+    monkeypatch.setattr(registry, "_session", slow_session)
+    with ThreadPoolExecutor(4) as pool:
+        loads = [pool.submit(registry.for_well, "w1") for _ in range(3)]
+        assert started.wait(10)
+        assert pool.submit(registry.fleet).result(timeout=5) is fleet  # not behind the load
+        release.set()
+        models = [load.result(timeout=10) for load in loads]
+    assert len(sessions) == 1 and all(m is models[0] for m in models)
+    assert registry._loading == {}
 
 
 def test_the_api_sizes_the_lru_by_model_sessions(tmp_path):
