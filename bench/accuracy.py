@@ -52,7 +52,7 @@ from rodpump.dataset import (  # noqa: E402
     PREPARED_POINTS,
     STUFFING_BOX_FRICTION,
     CardSet,
-    described_static_loads,
+    described_string,
     measure,
     perturbation,
     simulated_card_set,
@@ -171,7 +171,7 @@ def stressed_card_set(well: Well, per_condition: int, seed: int, *, error: dict 
     positions, loads = measure(position, load, well.fluid_load, well.buoyant_rod_weight + well.fluid_load, rng, error)
     prepared_position, prepared_load = prepare_cards(MeasuredCards.from_arrays(positions, loads), PREPARED_POINTS)
     nothing = np.full(ids.size, np.nan)
-    rod_weight, pumped_off_fluid_load = described_static_loads(well)
+    rod_weight, pumped_off_fluid_load = described_string(well).static_loads
     cards = CardSet(position=prepared_position, load=prepared_load, condition=ids, severity=nothing,
                     liquid_rate=nothing, fillage=nothing, rod_weight=np.full(ids.size, rod_weight),
                     pumped_off_fluid_load=np.full(ids.size, pumped_off_fluid_load))

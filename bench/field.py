@@ -41,14 +41,13 @@ from _stack import stack  # noqa: E402
 
 from cli.progress import ProgressBar  # noqa: E402
 from rodpump.card_statistics import shape_statistics  # noqa: E402
-from rodpump.conditions import CONDITION_IDS  # noqa: E402
+from rodpump.conditions import CONDITION_IDS, INCOMPLETE_FILLAGE  # noqa: E402
 from rodpump.confidence import expected_calibration_error  # noqa: E402
 from rodpump.cards import measured_cards, prepare_cards  # noqa: E402
 from rodpump.dataset import fleet_card_set  # noqa: E402
 
 FIELD = ROOT / "data" / "field"
 LEAKS = ("standing_valve_leak", "traveling_valve_leak")
-FILLAGE_FAMILY = ("gas_influence", "insufficient_liquid")
 
 
 def development_cards() -> list[dict]:
@@ -87,7 +86,7 @@ def scores(cards: list[dict], answers: list[dict]) -> dict:
     labels = np.array([c["label"] for c in rows])
     per_label = {label: round(float(right[labels == label].mean()), 4) for label in sorted(set(labels))}
     family = np.isin(labels, ["GAS_EFFECTIVE", "LIQUID_NOT_ENOUGH"])
-    family_right = np.array([answer_of[id(c)]["condition"] in FILLAGE_FAMILY for c in rows])
+    family_right = np.array([answer_of[id(c)]["condition"] in INCOMPLETE_FILLAGE for c in rows])
     # the calibration of the top answer (the candidates' first when uncertain): rodpump.confidence's
     # ECE, with each card's label its top class where that is right (DOUBLE_VALVE_LEAKAGE has two)
     probabilities = np.array([[answer_of[id(c)]["probabilities"][k] for k in CONDITION_IDS] for c in rows])

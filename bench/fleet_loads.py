@@ -11,7 +11,7 @@ as the fleet's measurement model says. Unconverged simulations are dropped and c
 
 Scoring: an answer is right when it names the simulated condition (``uncertain`` is wrong);
 ``load_level_recall`` is the mean recall of the four conditions a shape alone cannot place
-(rodpump.conditions.SHAPE_ALIKE's second group: rod parting, both valve failures, tubing leak).
+(rodpump.conditions.LOAD_BAND: rod parting, both valve failures, tubing leak).
 
     .venv/bin/python bench/fleet_loads.py [--wells 12] [--per-condition 6] [--seed 20261223]
 
@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from _stack import stack  # noqa: E402
 
 from cli.progress import ProgressBar  # noqa: E402
-from rodpump.conditions import CONDITION_IDS, SHAPE_ALIKE, fault_parameters  # noqa: E402
+from rodpump.conditions import CONDITION_IDS, LOAD_BAND, fault_parameters  # noqa: E402
 from rodpump.dataset import (FLEET_MEASUREMENT_ERROR, STUFFING_BOX_FRICTION, measure, perturbation,  # noqa: E402
                              random_well, stuffing_box_friction)
 from rodpump.solver import simulate  # noqa: E402
@@ -46,7 +46,6 @@ from rodpump.wells import Well, well_to_dict  # noqa: E402
 
 TEST_DENSITY = (800.0, 1150.0)  # [kg/m3] beyond the fleet population's 850 to 1,050
 SPREAD = 1.5
-LOAD_LEVEL_CONDITIONS = SHAPE_ALIKE[1]
 MODES = ("shape", "shape_loads")
 
 
@@ -120,7 +119,7 @@ def main() -> None:
         "wells": len(wells), "cards": len(cards), "unconverged_dropped": dropped,
         "feature_sets": {mode: sorted(served[mode]) for mode in MODES},
         "accuracy": {mode: round(float(right[mode].mean()), 4) for mode in MODES},
-        "load_level_recall": {mode: round(float(np.mean([recall[c][mode] for c in LOAD_LEVEL_CONDITIONS])), 4)
+        "load_level_recall": {mode: round(float(np.mean([recall[c][mode] for c in LOAD_BAND])), 4)
                               for mode in MODES},
         "uncertain": {mode: round(float(np.mean([a["condition"] == "uncertain" for a in answers[mode]])), 4)
                       for mode in MODES},

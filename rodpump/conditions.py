@@ -127,15 +127,14 @@ FIELD_PREVALENCE: dict[str, float] = {c: 1.0 for c in CONDITION_IDS} | {"normal"
 #: - a band of load with little or no fluid load: a parted rod, a standing or traveling valve
 #:   that no longer closes and a leaking tubing, told apart by the band's level against the
 #:   well's static loads F_smin and F_smax, which a box-normalised card has lost.
-SHAPE_ALIKE: tuple[tuple[str, ...], ...] = (
-    ("gas_influence", "insufficient_liquid"),
-    ("rod_parting", "standing_valve_failure", "traveling_valve_failure", "tubing_leak"),
-)
+INCOMPLETE_FILLAGE: tuple[str, ...] = ("gas_influence", "insufficient_liquid")
+LOAD_BAND: tuple[str, ...] = ("rod_parting", "standing_valve_failure", "traveling_valve_failure", "tubing_leak")
+SHAPE_ALIKE: tuple[tuple[str, ...], ...] = (INCOMPLETE_FILLAGE, LOAD_BAND)
 #: What stays alike when the card comes with its string's static loads (the fleet's
 #: ``shape_loads``): the parted rod hangs below the rods' weight, a failed travelling valve
 #: carries the rods alone, a failed standing valve the fluid load as well, a tubing leak less of
 #: it; gas and a pound differ in the card's shape only, as without the loads.
-LOADS_ALIKE: tuple[tuple[str, ...], ...] = SHAPE_ALIKE[:1]
+LOADS_ALIKE: tuple[tuple[str, ...], ...] = (INCOMPLETE_FILLAGE,)
 
 
 def condition(condition_id: str) -> Condition:

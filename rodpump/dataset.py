@@ -16,7 +16,7 @@ import numpy as np
 from .cards import MeasuredCards, prepare_cards
 from .conditions import CONDITION_IDS, fault_parameters
 from .solver import Perturbation, simulate
-from .wells import FLUID_DEFAULTS, Well, string_and_pump
+from .wells import FLUID_DEFAULTS, StringAndPump, Well, string_and_pump
 
 #: Half-widths of the uniform perturbation of the operating point, as fractions of the well's
 #: value (Perturbation fields): speed and stroke as a controller varies them, submergence as the
@@ -97,7 +97,7 @@ class CardSet:
     """Prepared cards (B, 200) with their labels: ``position`` [m], ``load`` [N], ``condition``
     ids, ``severity`` [0-1]; ``liquid_rate`` [m3/d] and ``fillage`` from the simulator; and the
     static loads [N] of each card's well as its rod string and pump alone give them
-    (:func:`described_static_loads`): ``rod_weight`` and ``pumped_off_fluid_load``."""
+    (:func:`described_string`): ``rod_weight`` and ``pumped_off_fluid_load``."""
 
     position: np.ndarray
     load: np.ndarray
@@ -115,14 +115,14 @@ class CardSet:
         return {"static_load_min": self.rod_weight, "fluid_load": self.pumped_off_fluid_load}
 
 
-def described_static_loads(well: Well) -> tuple[float, float]:
-    """The buoyant rod weight and the pumped-off fluid load [N] of ``well`` as a card of no
-    registered well describes it: its rod string and pump, the liquid at the default density
-    (:class:`rodpump.wells.StringAndPump`; a client seldom knows its well's mixture density).
-    The training sets' cards carry these, so that a model reads a card against the loads it
-    will be given, not the simulator's exact ones."""
-    described = replace(string_and_pump(well), fluid_density=FLUID_DEFAULTS.density)
-    return described.buoyant_rod_weight, described.pumped_off_fluid_load
+def described_string(well: Well) -> StringAndPump:
+    """``well``'s rod string and pump as a card of no registered well describes them, the liquid
+    at the default density (:class:`rodpump.wells.StringAndPump`; a client seldom knows its well's
+    mixture density). The training sets' cards carry its static loads, so that a model reads a
+    card against the loads it will be given, not the simulator's exact ones. (A registered well's
+    card is read at the well's own density: the case of a training card whose liquid is at the
+    default, which the population's 850 to 1,050 kg/m3 hold.)"""
+    return replace(string_and_pump(well), fluid_density=FLUID_DEFAULTS.density)
 
 
 def stuffing_box_friction(position: np.ndarray, friction: np.ndarray | float) -> np.ndarray:
@@ -224,7 +224,7 @@ def simulated_card_set(
         positions, loads = measure(result.position, load, well.fluid_load,
                                    well.buoyant_rod_weight + well.fluid_load, rng, error)
     prepared_position, prepared_load = prepare_cards(MeasuredCards.from_arrays(positions, loads), PREPARED_POINTS)
-    rod_weight, pumped_off_fluid_load = described_static_loads(well)
+    rod_weight, pumped_off_fluid_load = described_string(well).static_loads
     return CardSet(
         position=prepared_position,
         load=prepared_load,

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from .fluids import (
     GEOTHERMAL_GRADIENT, STANDARD_PRESSURE, SURFACE_TEMPERATURE, SCF_PER_STB, api_from_oil_density,
@@ -342,7 +342,7 @@ class Well:
     @property
     def pump_vertical_depth(self) -> float:
         """True vertical depth of the pump [m] (its setting depth in a vertical well)."""
-        return float(true_vertical_depth(self.survey, self.pump.depth)) if is_deviated(self.survey) else self.pump.depth
+        return vertical_depth(self.survey, self.pump.depth)
 
     @property
     def discharge_pressure(self) -> float:
@@ -357,10 +357,8 @@ class Well:
 
     @property
     def buoyant_rod_weight(self) -> float:
-        """Wrf = sum (rho - rho_f) A g L cos(alpha) [N] (seed Eq. 33's F_R: the weight along the
-        string, L cos(alpha) each taper's true vertical extent)."""
-        heights = vertical_extents(self.survey if is_deviated(self.survey) else None, [t.length for t in self.rods])
-        return sum((t.density - self.fluid.density) * t.area * GRAVITY * h for t, h in zip(self.rods, heights))
+        """W_rf [N] of the well's string in its liquid (:func:`buoyant_rod_weight`)."""
+        return buoyant_rod_weight(self.rods, self.fluid.density, self.survey)
 
     @property
     def rod_compliance(self) -> float:
@@ -397,6 +395,17 @@ class Well:
 
 # --------------------------------------------------------------------------------------------
 # Parsing from unit-suffixed dicts
+
+
+def _is_finite_number(value: Any) -> bool:
+    """A JSON number that is a finite float: not a bool, not NaN or infinite, and not an integer
+    beyond a float's range (JSON parsers keep a 400-digit integer as an int)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 class _Fields:
@@ -449,7 +458,7 @@ class _Fields:
         if factor is None:
             raise WellError(self._name(key), f"needs a unit suffix ({', '.join(units)})")
         value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not _is_finite_number(value):
             raise WellError(self._name(key), "must be a finite number")
         si = float(value) * factor
         if positive and si <= 0:
@@ -637,7 +646,7 @@ def _parse_trace(f: _Fields, path: str) -> tuple[float, ...]:
     f.used.add(key)
     values = f.data[key]
     if (not isinstance(values, list) or len(values) < MINIMUM_TRACE_POINTS
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in values)):
+            or not all(_is_finite_number(v) for v in values)):
         raise WellError(f"{path}.{key}", f"must be a list of at least {MINIMUM_TRACE_POINTS} finite numbers")
     factor = UNITS["length"][key[len("position_"):]]
     trace = tuple(float(v) * factor for v in values)
@@ -657,7 +666,7 @@ def _parse_temperature(f: _Fields, name: str) -> float | None:
     key = keys[0]
     f.used.add(key)
     value = f.data[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if not _is_finite_number(value):
         raise WellError(f._name(key), "must be a finite number")
     scale, shift = offsets[key[len(name) + 1:]]
     kelvin = value * scale + shift
@@ -746,7 +755,7 @@ def _station_list(f: _Fields, name: str, dimension: str) -> tuple[float, ...]:
     f.used.add(key)
     values = f.data[key]
     if (not isinstance(values, list) or len(values) < 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in values)):
+            or not all(_is_finite_number(v) for v in values)):
         raise WellError(f._name(key), "must be a list of at least 2 finite numbers, one per station")
     return tuple(float(v) * units[key[len(name) + 1:]] for v in values)
 
@@ -876,35 +885,56 @@ def _check_rods_reach_pump(rods: tuple[RodTaper, ...], pump: Pump, path: str) ->
         raise WellError(path, f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m{below}")
 
 
+def vertical_depth(survey: Survey | None, depth: float) -> float:
+    """True vertical depth [m] of a point at measured ``depth`` [m] (itself in a vertical hole)."""
+    return float(true_vertical_depth(survey, depth)) if is_deviated(survey) else depth
+
+
+def buoyant_rod_weight(rods: Sequence[RodTaper], fluid_density: float, survey: Survey | None = None) -> float:
+    """W_rf = sum (rho - rho_f) A g L cos(alpha) [N] (seed Eq. 33's F_R: the weight along the
+    string, L cos(alpha) each taper's true vertical extent, from ``survey``; None: a vertical
+    hole) of ``rods`` in a liquid of ``fluid_density`` [kg/m3]."""
+    heights = vertical_extents(survey if is_deviated(survey) else None, [t.length for t in rods])
+    return sum((t.density - fluid_density) * t.area * GRAVITY * h for t, h in zip(rods, heights))
+
+
 @dataclass(frozen=True)
 class StringAndPump:
-    """What a card of an unregistered well may come with: its rod string, its pump's depth
-    ``pump_depth`` [m] and plunger diameter ``plunger_diameter`` [m], and the produced liquid's
-    ``fluid_density`` [kg/m3] (default the Fluid's). Enough for the static loads a card is read
-    against (seed Eq. 33): not for a simulation, which needs the unit, the stroke and the intake."""
+    """What a card of an unregistered well may come with: its rod string, its ``pump`` (the
+    plunger's bore and the setting depth), the produced liquid's ``fluid_density`` [kg/m3]
+    (default the Fluid's) and, for a deviated hole, its ``survey``. Enough for the static loads a
+    card is read against (seed Eq. 33): not for a simulation, which needs the unit, the stroke and
+    the intake."""
 
     rods: tuple[RodTaper, ...]
-    pump_depth: float
-    plunger_diameter: float
+    pump: Pump
     fluid_density: float = FLUID_DEFAULTS.density
+    survey: Survey | None = None
 
     @property
     def buoyant_rod_weight(self) -> float:
-        """W_rf = sum (rho - rho_f) A g L [N] (seed Eq. 33's F_R, a vertical string)."""
-        return sum((t.density - self.fluid_density) * t.area * GRAVITY * t.length for t in self.rods)
+        """W_rf [N] (:func:`buoyant_rod_weight`)."""
+        return buoyant_rod_weight(self.rods, self.fluid_density, self.survey)
+
+    @property
+    def static_loads(self) -> tuple[float, float]:
+        """The two loads [N] a card is read against: the buoyant rod weight and the pumped-off
+        fluid load (rodpump.features.load_level)."""
+        return self.buoyant_rod_weight, self.pumped_off_fluid_load
 
     @property
     def pumped_off_fluid_load(self) -> float:
-        """A_p rho_f g L_p [N]: the fluid load of a pumped-off pump without tubing-head or casing
-        pressure (seed Eq. 33's A_p (p_d - p_s) with the liquid at the intake), an upper estimate
-        of Fo when the fluid level and the surface pressures are not known."""
-        return math.pi * self.plunger_diameter**2 / 4 * self.fluid_density * GRAVITY * self.pump_depth
+        """A_p rho_f g L_p [N], L_p the pump's true vertical depth: the fluid load of a pumped-off
+        pump with no tubing-head or casing pressure (seed Eq. 33's A_p (p_d - p_s) with the liquid
+        level at the intake). A well's own Fo differs from it by A_p (p_th - p_s) less the
+        submergence's head: the reading where the fluid level and the pressures are not known."""
+        return self.pump.plunger_area * self.fluid_density * GRAVITY * vertical_depth(self.survey, self.pump.depth)
 
 
 def string_and_pump_from_dict(data: Mapping[str, Any]) -> StringAndPump:
     """A :class:`StringAndPump` from the parts of a well's dict that describe it (``rod_string``,
-    ``pump.depth``, ``pump.plunger_diameter``, optionally ``pump.rod_to_seating_nipple`` and
-    ``fluid``), keyed and checked as :func:`well_from_dict` keys and checks them."""
+    ``pump.depth``, ``pump.plunger_diameter``, optionally ``pump.rod_to_seating_nipple``, ``fluid``
+    and ``survey``), keyed and checked as :func:`well_from_dict` keys and checks them."""
     f = _Fields(data, "")
     rods = _parse_rod_string(f, "rod_string")
     pf = _Fields(f.raw("pump", required=True), "pump")
@@ -913,14 +943,15 @@ def string_and_pump_from_dict(data: Mapping[str, Any]) -> StringAndPump:
     pump = _parse_pump_below_rods(pf, pump)
     pf.finish()
     fluid = _parse_fluid(f.raw("fluid", {}), "fluid")
+    survey = _parse_survey(f.raw("survey"), sum(t.length for t in rods))
     f.finish()
     _check_rods_reach_pump(rods, pump, "rod_string")
-    return StringAndPump(rods, pump.depth, pump.plunger_diameter, fluid.density)
+    return StringAndPump(rods, pump, fluid.density, survey)
 
 
 def string_and_pump(well: Well) -> StringAndPump:
     """The rod string and pump of a registered well, as a card of no well would describe them."""
-    return StringAndPump(well.rods, well.pump.depth, well.pump.plunger_diameter, well.fluid.density)
+    return StringAndPump(well.rods, well.pump, well.fluid.density, well.survey)
 
 
 def _parse_pumping_hours(f: _Fields) -> float | None:
@@ -929,7 +960,7 @@ def _parse_pumping_hours(f: _Fields) -> float | None:
     hours = f.raw("pumping_hours_per_day")
     if hours is None:
         return None
-    if isinstance(hours, bool) or not isinstance(hours, (int, float)) or not math.isfinite(hours):
+    if not _is_finite_number(hours):
         raise WellError("pumping_hours_per_day", "must be a finite number")
     if not 0 < hours <= 24:
         raise WellError("pumping_hours_per_day", "must be more than 0 and at most 24")

@@ -101,8 +101,8 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
 
 
 def _string_loads(string: StringAndPump | None) -> tuple[float, float]:
-    """The buoyant rod weight and the pumped-off fluid load [N] of a described string and pump."""
-    return (np.nan, np.nan) if string is None else (string.buoyant_rod_weight, string.pumped_off_fluid_load)
+    """A described string and pump's static loads [N] (NaN for none)."""
+    return (np.nan, np.nan) if string is None else string.static_loads
 
 
 def card_digest(card) -> str:

@@ -275,4 +275,8 @@ class ModelRegistry:
         if model is None:
             of = f" for well {well_id!r}" if well_id is not None else ""
             raise ApiError(503, "no_model", f"no model{of} and no fleet model in the store (run `rodpump train-fleet`)")
+        if not described and model.meta.get("static_loads") == DESCRIBED_STATIC_LOADS:
+            # a fleet store whose card model reads loads against a string: this card came without one
+            raise ApiError(503, "no_model", f"the fleet model {model.name}/{model.version} reads a card against its "
+                           "rod string and pump, which this card did not come with (send `well`)")
         return model

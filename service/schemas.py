@@ -156,7 +156,8 @@ class DiagnoseIn(CardIn):
 
     well: dict[str, Any] | None = Field(
         None, description="the well's rod string and pump, where known: `rod_string` (tapers, top to bottom), "
-        "`pump.depth`, `pump.plunger_diameter`, optionally `pump.rod_to_seating_nipple` and `fluid`, keyed as in a "
+        "`pump.depth`, `pump.plunger_diameter`, optionally `pump.rod_to_seating_nipple`, `fluid` and, for a deviated "
+        "hole, `survey` (no other key: what is not used is refused), keyed as in a "
         "registered well (PUT /v1/wells/{well_id}: units in the key, `depth_m`, `depth_ft`, ...). The card is then "
         "read against the rods' buoyant weight and the fluid load of a pumped-off pump, which tells a parted rod, "
         "a failed valve and a tubing leak apart where the card's shape alone cannot")

@@ -311,6 +311,39 @@ def test_a_described_string_and_pump_give_the_static_loads_by_hand():
     assert field.pumped_off_fluid_load / 4.44822 == pytest.approx(0.340 * (1000 / 998.2) * 1.5**2 * 7000, rel=0.01)
 
 
+def test_a_deviated_string_is_weighed_along_its_vertical_extents():
+    """A registered deviated well, and the same string and pump described with their survey,
+    give the well's own W_rf (each taper's true vertical extent) and a pumped-off fluid load over
+    the pump's true vertical depth: a sound card of a deviated well does not sit where a parted
+    rod's would."""
+    data = json.loads((EXAMPLES / "deviated_build_hold.json").read_text())
+    well = well_from_dict(data)
+    registered = string_and_pump(well)
+    assert registered.buoyant_rod_weight == pytest.approx(well.buoyant_rod_weight, rel=1e-12)
+    assert registered.pumped_off_fluid_load == pytest.approx(
+        well.pump.plunger_area * well.fluid.density * GRAVITY * well.pump_vertical_depth, rel=1e-12)
+    vertical = string_and_pump_from_dict({k: data[k] for k in ("rod_string", "pump")})
+    assert vertical.buoyant_rod_weight > 1.1 * registered.buoyant_rod_weight  # measured lengths: too heavy
+    described = string_and_pump_from_dict({k: data[k] for k in ("rod_string", "pump", "fluid", "survey")})
+    assert described.buoyant_rod_weight == pytest.approx(well.buoyant_rod_weight, rel=1e-12)
+    assert described.pumped_off_fluid_load == pytest.approx(registered.pumped_off_fluid_load, rel=1e-12)
+
+
+@pytest.mark.parametrize("where", ["pump", "well"])
+def test_an_integer_beyond_a_float_is_refused_not_raised(where):
+    """JSON parsers keep a 400-digit integer as an int, which math.isfinite cannot take."""
+    huge = 10**400
+    if where == "pump":
+        with pytest.raises(WellError) as caught:
+            string_and_pump_from_dict({"rod_string": BASE["rod_string"], "pump": {"plunger_diameter_m": 0.05,
+                                                                                  "depth_m": huge}})
+        assert caught.value.field == "pump.depth_m"
+    else:
+        with pytest.raises(WellError) as caught:
+            well_from_dict({**BASE, "strokes_per_minute": huge})
+        assert caught.value.field == "strokes_per_minute"
+
+
 @pytest.mark.parametrize(("data", "field"), [
     ({"pump": {"plunger_diameter_m": 0.05, "depth_m": 1000}}, "rod_string"),
     ({"rod_string": [{"diameter_m": 0.022, "length_m": 1000}], "pump": {"depth_m": 1000}}, "pump.plunger_diameter"),

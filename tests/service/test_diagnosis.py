@@ -285,6 +285,9 @@ def test_diagnose_with_the_wells_rod_string_and_pump_reads_the_card_against_thei
     (lambda w: w["rod_string"][0].update(length_m=1.0), "well.rod_string"),
     (lambda w: w.update(stroke_length_m=3.0), "well.stroke_length_m"),
     (lambda w: w["rod_string"][0].update(material="wood"), "well.rod_string[0].material"),
+    (lambda w: w["pump"].update(depth_m=10**400), "well.pump.depth_m"),  # an int beyond a float: not a 500
+    (lambda w: w.update(survey={"measured_depth_m": [0, 100], "inclination_deg": [0, 10], "azimuth_deg": [0, 0]}),
+     "well.survey.measured_depth_m"),  # a survey that stops above the rods' end
 ])
 def test_a_described_well_that_is_not_one_is_refused_naming_its_field(http, trained, change, field):
     well, _, _ = trained

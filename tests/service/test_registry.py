@@ -85,6 +85,19 @@ def test_the_fleet_model_of_described_cards_falls_back_to_the_shape_model(tmp_pa
     assert shipped.fleet(described=True).meta["feature_set"] == "shape_loads"
 
 
+def test_a_fleet_model_of_described_cards_does_not_take_a_card_without_its_string(tmp_path):
+    """A fleet store whose card model is a ``shape_loads`` one (trained so by hand) cannot read a
+    card that came without its rod string and pump: a 503 saying so, not NaN features."""
+    loads = ModelStore(FLEET_DIR).active(FLEET_LOADS)
+    store = ModelStore(tmp_path / "fleet-store")
+    store.activate(FLEET, store.write_version(FLEET, loads.onnx_path.read_bytes(), loads.meta).version)
+    registry = ModelRegistry(tmp_path / "models", tmp_path / "fleet-store")
+    assert registry.fleet(described=True).meta["feature_set"] == "shape_loads"
+    with pytest.raises(ApiError) as raised:
+        registry.fleet()
+    assert (raised.value.status, raised.value.code) == (503, "no_model") and "well" in raised.value.message
+
+
 def test_the_fleet_store_cannot_be_the_wells_store(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="fleet"):
         ModelRegistry(tmp_path, tmp_path / ".")

@@ -93,7 +93,7 @@ def test_the_fleet_model_of_described_cards_reads_each_against_its_own_wells_loa
     """Without a well (the fleet), ``shape_loads`` reads each card against the loads its own
     well's rod string and pump give (the card set's), and the model says so: the service then
     takes them from each card, and the parted rod and the valve failures are told apart."""
-    from rodpump.dataset import described_static_loads, fleet_card_set
+    from rodpump.dataset import described_string, fleet_card_set
     from rodpump.features import DESCRIBED_STATIC_LOADS, card_features
 
     sets = fleet_card_set(3, 3, seed=4), fleet_card_set(2, 2, seed=5, spread=1.5)
@@ -110,4 +110,4 @@ def test_the_fleet_model_of_described_cards_reads_each_against_its_own_wells_loa
     # the loads a card set carries are its wells' described ones, at the default liquid density
     well = load_example("seed_well_01")
     one = simulated_card_set(well, 1, seed=0, conditions=("normal",))
-    assert (one.rod_weight[0], one.pumped_off_fluid_load[0]) == described_static_loads(well)
+    assert (one.rod_weight[0], one.pumped_off_fluid_load[0]) == described_string(well).static_loads
