@@ -103,7 +103,7 @@ def well_6679658_report(url: str | None = None, per_condition: int = 64, timeout
                            json=card | {"card_id": "6679658-b", "measured_at": stamp}).json()
         detail = http.get(f"/v1/wells/{WELL_ID}/cards/{answer['card_id']}").json()
         asked = http.post(f"/v1/wells/{WELL_ID}/cards/{answer['card_id']}/production")
-        # 422 not_invertible at once for a condition the inversion does not cover (a bump, say)
+        # 422 not_invertible at once for a condition the inversion does not cover (heavy oil, say)
         production = wait_for_job(http, asked.json()["job_id"], timeout_s) if asked.status_code == 202 else {
             "status": f"refused ({asked.status_code})", "error": asked.json().get("error")}
         calibration = None  # the model's record of its calibration, where the store is ours to read

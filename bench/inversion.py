@@ -6,7 +6,8 @@
 For each of 3 example wells a model of the well is trained first, by the training job's own
 code (worker.training.train_and_store, ``--train-per-condition`` cards a condition: by default
 the training job's own 64, so that the diagnosis is the one the service would give). Then, for each
-of normal, gas influence, insufficient liquid, SV leak and TV leak, ``--per-condition`` truth cards:
+of the conditions the inversion covers (normal, gas influence, insufficient liquid, SV and TV leaks, top and
+bottom pump bumps: rodpump.inversion.FEASIBLE), ``--per-condition`` truth cards:
 
 - the severity uniform over the condition's range, as before;
 - the operating point perturbed: stroke rate, intake pressure (its submergence), fluid density

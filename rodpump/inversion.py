@@ -47,13 +47,17 @@ LOAD_GAIN_LIMITS = (0.9, 1.1)
 HOURS_PER_DAY = 24.0  # [h] the rate of Eq. 29 is a day of pumping
 
 #: Identified parameter and its feasible range per condition (the seed's X_Ds, Eq. 44); the
-#: normal card's own parameter is the damping factor.
+#: normal card's own parameter is the damping factor. A pump that tags its stop at the top or
+#: the bottom of the stroke still fills and delivers as a sound one: its card is fitted by the
+#: overtravel (the tag's load spike), and its rate is that pump's.
 FEASIBLE: dict[str, tuple[str, float, float]] = {
     "normal": ("damping", 0.3, 3.0),
     "gas_influence": ("gas_fraction", 0.0, 0.7),
     "insufficient_liquid": ("liquid_supply", 0.2, 1.0),
     "standing_valve_leak": ("sv_leak", 0.0, 1.5),
     "traveling_valve_leak": ("tv_leak", 0.0, 1.5),
+    "top_pump_bump": ("top_overtravel", 0.0, 0.45),
+    "bottom_pump_bump": ("bottom_overtravel", 0.0, 0.45),
 }
 DAMPING_FACTORS = (0.7, 1.0, 1.4)  # coarse damping calibration around the well's nu
 

@@ -60,6 +60,22 @@ def test_quantify_runs_the_inversion_and_the_card_shows_it(http, trained):
     assert plot.status_code == 200 and plot.content[:4] == b"\x89PNG"
 
 
+def test_a_pump_that_tags_its_stop_is_quantified_as_the_pump_it_is(http, trained):
+    """A bottom pump bump still fills and delivers: its inversion fits the overtravel and answers
+    about the full pump's rate, not 422."""
+    well, _, _ = trained
+    card = {**measured_cards(well, ["bottom_pump_bump"], 0.5, seed=11)[0], "card_id": "prod-tag"}
+    answer = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"}, json=card).json()
+    assert answer["condition"] == "bottom_pump_bump" and answer["production_job_id"], answer
+    job = poll_job(http, answer["production_job_id"], 120)
+    assert job["status"] == "finished", job
+    result = job["result"]
+    assert result["condition"] == "bottom_pump_bump" and result["parameter"] == "bottom_overtravel"
+    full_pump = 1440 * well.strokes_per_minute * well.pump.plunger_area * answer["analysis"]["gross_plunger_stroke_m"]
+    assert result["liquid_rate_m3_per_day"] == pytest.approx(full_pump, rel=0.1)
+    assert result["fit_error"] < 0.03
+
+
 def test_no_production_conditions_return_zero_without_a_search(http, trained):
     well, _, _ = trained
     card = {**measured_cards(well, ["rod_parting"], 0.5)[0], "card_id": "prod-parted"}
@@ -77,20 +93,21 @@ def test_production_of_unknown_cards(http, trained):
 
 
 def test_conditions_the_inversion_does_not_cover_are_refused_at_once(http, trained):
-    """Bumps, plunger out of barrel, heavy oil and sand: 422 not_invertible, no job queued (it could
+    """Plunger out of barrel, heavy oil and sand: 422 not_invertible, no job queued (it could
     only fail, as often as it has retries), from /production and from the intake's quantify."""
     well, _, _ = trained
-    cards = measured_cards(well, ["top_pump_bump", "heavy_oil"], 0.6, seed=4)
-    answer = http.post(f"/v1/wells/{WELL_ID}/cards", json={**cards[0], "card_id": "prod-bump"}).json()
-    assert answer["condition"] == "top_pump_bump"
-    refused = http.post(f"/v1/wells/{WELL_ID}/cards/prod-bump/production")
+    cards = measured_cards(well, ["plunger_out_of_barrel", "heavy_oil"], 0.6, seed=4)
+    answer = http.post(f"/v1/wells/{WELL_ID}/cards", json={**cards[0], "card_id": "prod-out"}).json()
+    assert answer["condition"] == "plunger_out_of_barrel"
+    refused = http.post(f"/v1/wells/{WELL_ID}/cards/prod-out/production")
     assert refused.status_code == 422, refused.text
-    assert refused.json()["error"]["code"] == "not_invertible" and "top_pump_bump" in refused.json()["error"]["message"]
+    assert refused.json()["error"]["code"] == "not_invertible"
+    assert "plunger_out_of_barrel" in refused.json()["error"]["message"]
     quantified = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"},
                            json={**cards[1], "card_id": "prod-heavy"})
     assert quantified.status_code == 422, quantified.text
     assert quantified.json()["error"] | {"message": ""} == {"code": "not_invertible", "message": "", "field": "quantify"}
-    for card_id in ("prod-bump", "prod-heavy"):  # diagnosed and stored, with no production job
+    for card_id in ("prod-out", "prod-heavy"):  # diagnosed and stored, with no production job
         detail = http.get(f"/v1/wells/{WELL_ID}/cards/{card_id}").json()
         assert detail["production"] is None and "production_job_id" not in detail
 
