@@ -620,16 +620,6 @@ def _parse_beam_class(f: _Fields, path: str, geometry: BeamGeometry, designation
     return replace(geometry, geometry_class=name or "conventional", crank_offset=offset or 0.0)
 
 
-def _parse_pump_below_rods(pf: _Fields, pump: Pump) -> Pump:
-    """The pump's ``rod_to_seating_nipple_<length unit>`` (default 0): the distance from the rod
-    string's bottom down to the seating nipple at ``depth``, so that a rod string shorter than
-    the pump depth by a pump's length describes the well as the field does."""
-    below = pf.quantity("rod_to_seating_nipple", "length", default=0.0, positive=False, minimum=0.0, maximum=50.0)
-    if below >= pump.depth:
-        raise WellError("pump.rod_to_seating_nipple", "must be less than the pump depth")
-    return replace(pump, rod_to_seating_nipple=below)
-
-
 MINIMUM_TRACE_POINTS = 16
 
 
@@ -807,17 +797,15 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     stroke = f.quantity("stroke_length", "length", maximum=15.0,
                         default=max(unit.trace) - min(unit.trace) if unit.kind == "measured" else None)
     spm = f.quantity("strokes_per_minute", "speed", maximum=30.0)
-    rods = _parse_rod_string(f, "rod_string")
+    rods = _parse_rod_string(f)
 
     pf = _Fields(f.raw("pump", required=True), "pump")
-    pump = Pump(
-        plunger_diameter=pf.quantity("plunger_diameter", "length", minimum=0.01, maximum=0.2),
-        depth=pf.quantity("depth", "length", maximum=6000.0),
+    pump = replace(
+        _parse_pump_setting(pf),
         plunger_length=pf.quantity("plunger_length", "length", default=1.2, maximum=10.0),
         clearance=pf.quantity("clearance", "length", default=0.1e-3, maximum=2e-3),
         spacing=pf.quantity("spacing", "length", default=0.3, maximum=5.0),
     )
-    pump = _parse_pump_below_rods(pf, pump)
     pump = replace(pump, valve_seat_diameter=pf.quantity("valve_seat_diameter", "length", required=False,
                                                          maximum=pump.plunger_diameter))
     pf.finish()
@@ -857,7 +845,7 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     pumping_hours = _parse_pumping_hours(f)
     f.finish()
 
-    _check_rods_reach_pump(rods, pump, "rod_string")
+    _check_rods_reach_pump(rods, pump)
     discharge = thp + fluid.density * GRAVITY * pump.depth
     if pip >= discharge:
         raise WellError("pump_intake_pressure", "must be below the discharge pressure (no lift)")
@@ -868,21 +856,36 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     )
 
 
-def _parse_rod_string(f: _Fields, path: str) -> tuple[RodTaper, ...]:
+def _parse_rod_string(f: _Fields) -> tuple[RodTaper, ...]:
+    """The ``rod_string``: its tapers, top to bottom."""
     rods_data = f.raw("rod_string", required=True)
     if not isinstance(rods_data, list) or not rods_data:
-        raise WellError(path, "must be a non-empty list of tapers, top to bottom")
-    return tuple(_parse_taper(t, f"{path}[{i}]") for i, t in enumerate(rods_data))
+        raise WellError("rod_string", "must be a non-empty list of tapers, top to bottom")
+    return tuple(_parse_taper(t, f"rod_string[{i}]") for i, t in enumerate(rods_data))
 
 
-def _check_rods_reach_pump(rods: tuple[RodTaper, ...], pump: Pump, path: str) -> None:
+def _parse_pump_setting(pf: _Fields) -> Pump:
+    """The pump's plunger bore, its setting depth and its ``rod_to_seating_nipple_<length unit>``
+    (default 0): the distance from the rod string's bottom down to the seating nipple at
+    ``depth``, so that a rod string shorter than the pump depth by a pump's length describes the
+    well as the field does. The rest of the Pump at its defaults."""
+    plunger_diameter = pf.quantity("plunger_diameter", "length", minimum=0.01, maximum=0.2)
+    depth = pf.quantity("depth", "length", maximum=6000.0)
+    below = pf.quantity("rod_to_seating_nipple", "length", default=0.0, positive=False, minimum=0.0, maximum=50.0)
+    if below >= depth:
+        raise WellError("pump.rod_to_seating_nipple", "must be less than the pump depth")
+    return Pump(plunger_diameter=plunger_diameter, depth=depth, rod_to_seating_nipple=below)
+
+
+def _check_rods_reach_pump(rods: tuple[RodTaper, ...], pump: Pump) -> None:
     """The tapers must add up to the pump depth less the distance below the rods' end to the
     seating nipple (within 0.2 %, at least 1 m)."""
     rod_length = sum(t.length for t in rods)
     rods_end = pump.depth - pump.rod_to_seating_nipple  # where the rods must reach
     if abs(rod_length - rods_end) > max(1.0, 0.002 * pump.depth):
         below = f" less {pump.rod_to_seating_nipple:.1f} m to the seating nipple" if pump.rod_to_seating_nipple else ""
-        raise WellError(path, f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m{below}")
+        raise WellError("rod_string",
+                        f"tapers add up to {rod_length:.1f} m but the pump is set at {pump.depth:.1f} m{below}")
 
 
 def vertical_depth(survey: Survey | None, depth: float) -> float:
@@ -936,16 +939,14 @@ def string_and_pump_from_dict(data: Mapping[str, Any]) -> StringAndPump:
     ``pump.depth``, ``pump.plunger_diameter``, optionally ``pump.rod_to_seating_nipple``, ``fluid``
     and ``survey``), keyed and checked as :func:`well_from_dict` keys and checks them."""
     f = _Fields(data, "")
-    rods = _parse_rod_string(f, "rod_string")
+    rods = _parse_rod_string(f)
     pf = _Fields(f.raw("pump", required=True), "pump")
-    pump = Pump(plunger_diameter=pf.quantity("plunger_diameter", "length", minimum=0.01, maximum=0.2),
-                depth=pf.quantity("depth", "length", maximum=6000.0))
-    pump = _parse_pump_below_rods(pf, pump)
+    pump = _parse_pump_setting(pf)
     pf.finish()
     fluid = _parse_fluid(f.raw("fluid", {}), "fluid")
     survey = _parse_survey(f.raw("survey"), sum(t.length for t in rods))
     f.finish()
-    _check_rods_reach_pump(rods, pump, "rod_string")
+    _check_rods_reach_pump(rods, pump)
     return StringAndPump(rods, pump, fluid.density, survey)
 
 

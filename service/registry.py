@@ -192,11 +192,13 @@ class ModelRegistry:
                 if model is None:
                     try:
                         model = self._load(name, version, fleet)
-                    finally:
+                    except BaseException:
                         with self._lock:
                             self._loading.pop(key, None)
-                    with self._lock:
+                        raise
+                    with self._lock:  # cached as its load lock goes: no one comes between to load it again
                         self._cache[key] = model
+                        self._loading.pop(key, None)
                         while len(self._cache) > self.max_sessions:
                             self._cache.popitem(last=False)  # the least recently used
         if isinstance(model, ApiError):

@@ -334,17 +334,16 @@ def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) 
 
 def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     """Diagnose cards submitted one by one (the micro-batcher's handler): items are
-    SubmittedCards (or plain tuples of their fields); returns a result dict or an exception per item.
+    SubmittedCards; returns a result dict or an exception per item.
 
     The batch is diagnosed as one, whatever the number of wells: one check of all cards, one
     feature matrix per feature set, one ONNX call per model, the card quantities of all wells
     in one pass, and at most two Redis round trips: the wells with the re-posted card ids, then
     the new records. A well whose model cannot serve
     fails its own cards only."""
-    items = [SubmittedCard(*item) for item in items]
     results: list = [None] * len(items)
-    registered = list(dict.fromkeys(w for w, *_ in items if w is not None))
-    keyed = [(w, card.card_id) for w, card, *_ in items if w is not None and card.card_id]
+    registered = list(dict.fromkeys(item.well_id for item in items if item.well_id is not None))
+    keyed = [(item.well_id, item.card.card_id) for item in items if item.well_id is not None and item.card.card_id]
     wells, known = _wells_and_stored(redis, registered, keyed)
     for i, (well_id, card, *_) in enumerate(items):
         if well_id is not None and wells[well_id] is None:

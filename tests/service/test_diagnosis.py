@@ -23,7 +23,7 @@ from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
 from service.schemas import CardIn
-from service.services import diagnose_submitted
+from service.services import SubmittedCard, diagnose_submitted
 from service.settings import Settings
 from tests.conftest import load_example
 
@@ -473,11 +473,11 @@ def test_a_batch_costs_two_round_trips_whatever_its_wells_and_reposts(redis_serv
     settings = Settings(redis_url=redis_server.url, model_dir=tmp_path)
     registry, metrics = ModelRegistry(tmp_path, FLEET_DIR), Metrics(FastAPI())
     now = datetime.now(timezone.utc)
-    first = [("trips-a", cards[0], 0.0, now), ("trips-b", cards[1], 0.0, now)]
+    first = [SubmittedCard("trips-a", cards[0], 0.0, now), SubmittedCard("trips-b", cards[1], 0.0, now)]
     _RoundTrips.trips = 0
     assert all(r["stored"] for r in diagnose_submitted(redis, registry, settings, metrics, first))
     assert _RoundTrips.trips == 2
-    again = first + [("trips-a", cards[2], 0.0, now), ("no-such-well", cards[2], 0.0, now)]
+    again = first + [SubmittedCard("trips-a", cards[2], 0.0, now), SubmittedCard("no-such-well", cards[2], 0.0, now)]
     _RoundTrips.trips = 0
     results = diagnose_submitted(redis, registry, settings, metrics, again)
     assert [r["stored"] for r in results[:3]] == [False, False, True] and isinstance(results[3], NotFound)
@@ -500,7 +500,7 @@ def test_a_put_by_another_process_applies_to_the_next_card(redis_server, tmp_pat
 
     def post(*well_ids):
         _RoundTrips.trips = 0
-        results = diagnose_submitted(redis, registry, settings, metrics, [(w, card, 0.0, now) for w in well_ids])
+        results = diagnose_submitted(redis, registry, settings, metrics, [SubmittedCard(w, card, 0.0, now) for w in well_ids])
         return results, _RoundTrips.trips
 
     assert post("uncached-a", "uncached-b")[1] == 2  # the wells read, the records written
