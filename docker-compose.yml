@@ -64,7 +64,8 @@ services:
     # (`docker compose port api 8000`); put a load balancer in front, or pin one with an override file
     ports:
       - "8000"
-    mem_limit: ${API_MEMORY_LIMIT:-2g}
+    # each API process grows to about 300 MB + 1 MB per loaded model session (MODEL_SESSIONS, 512)
+    mem_limit: ${API_MEMORY_LIMIT:-3g}
     cpus: ${API_CPUS:-2}
     depends_on:
       redis:

@@ -3,7 +3,7 @@
 own: copies of one model trained through the queue, activated in the store as a training would.
 The rest are answered by the fleet model. Then cards for random wells are posted at concurrency 16
 for ``--seconds``, each with a card_id of its own and a scada key, as SCADA posts them. With far
-more models than ``MODEL_SESSIONS`` (64), the sessions' LRU keeps loading and dropping models
+more models than ``MODEL_SESSIONS`` (512), the sessions' LRU keeps loading and dropping models
 all along.
 
 - ``cold_model_load_p99_ms``: the p99 latency of the first card of wells whose model is not
@@ -145,7 +145,7 @@ def main() -> None:
         "register_seconds": round(register_s, 1),
         "training_wells_per_hour": round(3600 * args.trainings / training_s, 1),
         "training_seconds": round(training_s, 1),
-        "model_sessions": Settings.model_fields["model_sessions"].default,
+        "model_sessions": Settings(_env_file=None).model_sessions,  # as the stack's API reads it (environment)
         "api_cpu": api_cpu,
         "load_cpu": load_cpu,
     }))

@@ -170,6 +170,11 @@ class ModelRegistry:
         # a session's creation (6 ms of 8 for the fleet model) and gain nothing on these small
         # graphs (the same run time, the same outputs).
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+        # Hundreds of sessions stay loaded (MODEL_SESSIONS): without onnxruntime's memory arena and
+        # its planned buffers a session holds a third less memory, and these graphs' few small
+        # tensors are allocated as fast without them
+        options.enable_cpu_mem_arena = False
+        options.enable_mem_pattern = False
         return ort.InferenceSession(onnx, options, providers=["CPUExecutionProvider"])
 
     def get(self, name: str, version: str, fleet: bool = False) -> LoadedModel:

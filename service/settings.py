@@ -43,7 +43,7 @@ class Settings(BaseSettings):
         2.0, gt=0, le=300, description="with MODEL_STORE=s3, each API process reads a well's active version again "
         "after this long: an activation anywhere is served everywhere within it [s]")
     model_sessions: int = Field(
-        64, ge=1, description="ONNX sessions (model versions) each API process keeps loaded, the least recently "
+        512, ge=1, description="ONNX sessions (model versions) each API process keeps loaded, the least recently "
         "used dropped first")
     card_history_limit: int = Field(5000, ge=10, description="cards kept per well in the history (oldest dropped)")
     max_batch_cards: int = Field(5000, ge=1, description="most cards in one POST /v1/cards:batch (more: 413); "
