@@ -141,13 +141,16 @@ def _groups(keys: list) -> dict:
 
 class Answer(NamedTuple):
     """A card's answer by its model: the condition id (or ``uncertain``), the calibrated
-    probabilities of all classes, the likeliest few [{condition, probability}] and the card's
-    out-of-distribution score (None for a model without one)."""
+    probabilities of all classes, the likeliest few [{condition, probability}], the card's
+    out-of-distribution score (None for a model without one) and its likeliest answer
+    (:func:`rodpump.confidence.answered`, a group of alike conditions counting as one), which is
+    its condition unless it abstains: what its production inversion fits."""
 
     condition: str
     probabilities: dict
     candidates: list
     ood_score: float | None
+    likeliest: str
 
 
 def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, ood_scale: float = 1.0) -> list:
@@ -203,7 +206,8 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
                 np.round(np.minimum(scores, np.finfo(float).max), 4).tolist()  # JSON has no infinity
             for j, label, row, best, away, score in zip(members, labels.tolist(), rounded, top, abstain, score_list):
                 out[rows[j]] = Answer(UNCERTAIN if away else classes[label], dict(zip(classes, row)),
-                                      [{"condition": classes[c], "probability": row[c]} for c in best], score)
+                                      [{"condition": classes[c], "probability": row[c]} for c in best], score,
+                                      classes[label])
     return out
 
 
@@ -234,7 +238,7 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
         if isinstance(result, ApiError):
             out.append(None)
             continue
-        condition_id, probabilities, candidates, ood_score = result
+        condition_id = result.condition
         span = slice(starts[k], starts[k] + lengths[k])
         measured_at, received = cards.measured_at[k], cards.received[k]
         received_at = iso_utc(received)  # a card without its own time stamp is measured when received
@@ -243,9 +247,10 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             "well_id": cards.well_ids[k],
             "condition": condition_id,
             "condition_name": UNCERTAIN_NAME if condition_id == UNCERTAIN else condition(condition_id).name,
-            "probabilities": probabilities,
-            "candidates": candidates,
-            "ood_score": ood_score,
+            "probabilities": result.probabilities,
+            "candidates": result.candidates,
+            "ood_score": result.ood_score,
+            "likeliest": result.likeliest,
             "model": models[k].label,
             "feature_set": models[k].meta["feature_set"],
             "quality": cards.quality[k],

@@ -460,9 +460,16 @@ def start_production(redis, settings, well_id: str, card_id: str, metrics, field
 
 def diagnosed_condition(record: dict) -> str:
     """The condition a card's production inversion fits: its diagnosis, or, for an ``uncertain``
-    answer, its likeliest candidate (the inversion needs a fault to fit; its result says which)."""
-    if record["condition"] == UNCERTAIN and record.get("candidates"):
-        return record["candidates"][0]["condition"]
+    answer, the answer it abstained from (the inversion needs a fault to fit; its result says
+    which): the likeliest answer where a group of alike conditions counts as one, as a certain
+    answer is chosen, so that a card split between gas and a pound is fitted as the likelier of
+    the two even when a single condition is its top candidate. A card stored before answers kept
+    it is fitted as its top candidate."""
+    if record["condition"] == UNCERTAIN:
+        if record.get("likeliest"):
+            return record["likeliest"]
+        if record.get("candidates"):
+            return record["candidates"][0]["condition"]
     return record["condition"]
 
 
@@ -512,7 +519,7 @@ def card_plot(redis, well_id: str, card_id: str) -> bytes:
     from rodpump import plots  # noqa: PLC0415 - matplotlib only when a plot is asked for
 
     record = card_detail(redis, well_id, card_id)
-    probability = record["probabilities"][diagnosed_condition(record)]  # an uncertain card's: its top candidate's
+    probability = record["probabilities"][diagnosed_condition(record)]  # an uncertain card's: the answer it abstained from
     title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
     position = np.asarray(record["card"]["position_m"])
     overlay = None

@@ -23,7 +23,7 @@ from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
 from service.schemas import CardIn
-from service.services import SubmittedCard, diagnose_submitted
+from service.services import SubmittedCard, diagnose_submitted, diagnosed_condition
 from service.settings import Settings
 from tests.conftest import load_example
 
@@ -560,3 +560,28 @@ def test_intake_puts_real_card_streams_right():
         position, load, _ = checked.measured.card(k)
         assert np.array_equal(position, x) and np.array_equal(load, f)
     assert np.allclose(checked.load[1:4], checked.load[0]) and checked.measured.lengths[-2] == 200
+
+
+def test_an_abstaining_answer_keeps_the_answer_it_abstained_from(tmp_path):
+    """Each answer carries its likeliest answer (a group of alike conditions counting as one):
+    the condition itself when sure, and what the production inversion fits when uncertain."""
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    r = simulate_conditions(load_example("seed_well_01"), ["normal", "gas_influence", "rod_parting"], 0.6, points=200)
+    cards = _Cards(r.position, r.load)
+    sure = classify([fleet] * 3, cards, min_probability=0.0, ood_scale=1e9)
+    unsure = classify([fleet] * 3, cards, min_probability=1.01)
+    assert all(a.likeliest == a.condition for a in sure)
+    assert [a.condition for a in unsure] == [UNCERTAIN] * 3
+    assert [a.likeliest for a in unsure] == [a.condition for a in sure]
+
+
+@pytest.mark.parametrize(("record", "fitted"), [
+    ({"condition": "gas_influence", "likeliest": "gas_influence", "candidates": []}, "gas_influence"),
+    # split over gas and a pound, under a single condition likelier than either
+    ({"condition": UNCERTAIN, "likeliest": "insufficient_liquid",
+      "candidates": [{"condition": "normal", "probability": 0.3}]}, "insufficient_liquid"),
+    # stored before answers kept their likeliest: the top candidate
+    ({"condition": UNCERTAIN, "candidates": [{"condition": "normal", "probability": 0.3}]}, "normal"),
+])
+def test_the_inversion_fits_the_answer_a_card_abstained_from(record, fitted):
+    assert diagnosed_condition(record) == fitted
