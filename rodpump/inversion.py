@@ -66,9 +66,10 @@ FEASIBLE: dict[str, tuple[str, float, float]] = {
 }
 #: Conditions whose card is fitted as another's. Sand's impulses land where the stroke's grains
 #: happen to, which no fit follows; they jolt the load but leave the pump filling and delivering
-#: as a sound one (in the simulator a mild sand card's rate is within 1 % of its normal card's, a
-#: severe one's up to 9 % above, the impulses pushing the plunger further), so its card is fitted
-#: as the sound pump's, the impulses left in the misfit.
+#: as a sound one, so its card is fitted as the sound pump's, the impulses left in the misfit.
+#: The impulses do change how far the plunger travels (they set the string ringing: up to 16 %
+#: further on a stretchy string), which the sound pump's fit cannot: the rate is taken at the
+#: plunger stroke the card itself gives (:func:`_measured_stroke_share`).
 FITTED_AS: dict[str, str] = {"sand_production": "normal"}
 DAMPING_FACTORS = (0.7, 1.0, 1.4)  # coarse damping calibration around the well's nu
 
@@ -209,6 +210,21 @@ def _simulate(well, condition, parameter, values, damping, motion: _Motion):
     return simulate(well, faults, perturbation, points=POINTS, surface_trace=motion.trace)
 
 
+def _measured_stroke_share(well: Well, period: float, x: np.ndarray, f: np.ndarray,
+                           fitted_position: np.ndarray, fitted_load: np.ndarray) -> float:
+    """The plunger stroke under the measured surface card (``x`` [m], ``f`` [N]) over the one under
+    its best-fit card (``fitted_position`` [m], ``fitted_load`` [N], read through the same load
+    cell), each the range of the pump position of its downhole card (Gibbs 1963,
+    :func:`rodpump.analysis.downhole_card`) at stroke ``period`` [s]: the same computation on
+    both, so that what it leaves out cancels. A pump that fills and delivers as a sound one
+    moves liquid in proportion to its plunger's stroke (seed Eq. 29, 1440 N A_p S_p)."""
+    from .analysis import downhole_card  # noqa: PLC0415 - analysis imports the solver, as this does
+
+    strokes = np.ptp(downhole_card(np.stack([x, fitted_position]), np.stack([f, fitted_load]), well, period).position,
+                     axis=1)
+    return float(strokes[0] / max(strokes[1], 1e-9))
+
+
 def _fitted(x, f, simulated_load, gain_limits):
     """Card differences (Eq. 43) of simulated loads (B, n) [N] read through their best load-cell
     calibration, with that gain [-] and offset [N]."""
@@ -319,21 +335,26 @@ def invert(well: Well, position, load, condition: str, time_s=None,
     final = _simulate(well, condition, parameter, np.array([optimum]), best_damping, motion)
     fits, gain, offset = _fitted(x, f, final.load, gain_limits)
     fit = float(fits[0])
+    best_fit_load = gain[0] * final.load[0] + offset[0]  # as the load cell would read it
     # uncertainty: the refined values whose fit is within 10 % of the best
     near = fine_errors <= max(fit, fine_errors.min()) * 1.10
     rates = np.append(refined.liquid_rate[near], final.liquid_rate[0])
+    if condition in FITTED_AS:
+        rates = rates * _measured_stroke_share(well.with_changes(damping=well.damping * best_damping * optimum),
+                                               period, x, f, final.position[0], best_fit_load)
     report("done", 1.0)
     return Inversion(
         condition=condition, parameter=parameter,
         value=optimum * (best_damping if parameter == "damping" else 1.0),
         value_range=(float(min(fine[near].min(), optimum)), float(max(fine[near].max(), optimum))),
         damping_factor=optimum if parameter == "damping" else best_damping,
-        liquid_rate=float(final.liquid_rate[0]), liquid_rate_range=(float(rates.min()), float(rates.max())),
+        liquid_rate=float(rates[-1]), liquid_rate_range=(float(rates.min()), float(rates.max())),
         # the best-fit card as the load cell would read it, to overlay on the measured one
-        fit_error=fit, best_fit_position=final.position[0], best_fit_load=gain[0] * final.load[0] + offset[0],
+        fit_error=fit, best_fit_position=final.position[0], best_fit_load=best_fit_load,
         simulations=len(values) + len(fine) + 1, seconds=time.perf_counter() - started,
         stroke_period=period, stroke_period_source=period_source,
         load_gain=float(gain[0]), load_offset=float(offset[0]),
         pumping_hours_per_day=hours, pumping_hours_source=hours_source, water_cut=well.fluid.water_cut,
-        reason=f"fitted as a {BY_ID[FITTED_AS[condition]].name} pump's card" if condition in FITTED_AS else None,
+        reason=f"fitted as a {BY_ID[FITTED_AS[condition]].name} pump's card, at the plunger stroke the card gives"
+        if condition in FITTED_AS else None,
     )

@@ -18,8 +18,7 @@ ERROR = {"noise": 0.005, "points_min": 150, "points_max": 300}  # white noise on
 # displacement: near 1 the rate falls steeply to nothing with the leak, where 3 % of the rate asks
 # more of a card fit than the card holds.
 LEAK = 0.64
-# Sand is fitted as a sound pump's card (FITTED_AS): a mild sand card, whose rate is its sound
-# pump's within 1 %.
+# Sand is fitted as a sound pump's card (FITTED_AS): a mild sand card here, a severe one below.
 SEVERITY = {cid: severity_for(cid, LEAK) for cid in ("standing_valve_leak", "traveling_valve_leak")} | {
     "sand_production": 0.1}
 
@@ -43,6 +42,23 @@ def test_recovers_parameters_and_rate(cid):
     # a card fitted as another's keeps what the fit cannot follow (sand's impulses) in its misfit
     assert result.fit_error < (0.03 if cid in FITTED_AS else 0.02) and result.simulations < 80
     assert (result.reason is not None) == (cid in FITTED_AS)
+
+
+def test_a_sand_card_is_rated_at_the_plunger_stroke_it_gives():
+    """Severe sand on a stretchy string (well 31's carbon-fibre rods) rings the string: the plunger
+    travels further than a sound pump's at the same operating point, and so does the rate, which
+    a sound pump's fit alone would miss; the rate at the plunger stroke the card itself gives
+    (its downhole card against the fit's) does not."""
+    well = load_example("seed_well_31")
+    rng = np.random.default_rng(4)
+    truth = simulate_conditions(well, ["sand_production", "normal"], [0.7, 0.0], seed=4, points=400)
+    sand_rate, sound_rate = truth.liquid_rate
+    assert sand_rate > 1.05 * sound_rate and truth.plunger_stroke[0] > 1.05 * truth.plunger_stroke[1]
+    P, L = measure(truth.position[:1], truth.load[:1], well.fluid_load, 7e4, rng, ERROR)
+    result = invert(well, P[0], L[0], "sand_production")
+    assert result.liquid_rate == pytest.approx(sand_rate, rel=0.03)
+    assert result.liquid_rate_range[0] <= result.liquid_rate <= result.liquid_rate_range[1]
+    assert "plunger stroke" in result.reason
 
 
 @pytest.mark.parametrize("cid", ["gas_lock", "standing_valve_failure", "traveling_valve_failure", "pump_sticking",
