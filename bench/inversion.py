@@ -26,7 +26,7 @@ bottom pump bumps, sand: rodpump.inversion.FEASIBLE), ``--per-condition`` truth 
 
 ``rel_error_q`` is |Q - Q_true| / Q_true at 24 h of pumping, both at the truth's own stroke rate,
 where Q_true is at least ``NEAR_ZERO`` (5 %) of the pump's displacement 1440 N A_p S; below that
-(a severe valve leak: with plunger slippage the simulator's net rate may even be negative) the
+(a severe valve leak, whose pump delivers little or nothing) the
 error is taken over 5 % of the displacement, an operator's scale for a well that makes almost
 nothing, and the case is counted in ``near_zero_truth``. ``misdiagnosed`` counts the cards diagnosed as another condition. ``nominal_*``: the old bench's
 case, kept for comparison (truth at the nominal operating point, white noise only, no load-cell

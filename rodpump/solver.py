@@ -731,7 +731,10 @@ def simulate(
     z_steps = z_rec[1:]
     plunger_stroke = np.where(stuck, 0.0, np.ptp(z_steps, axis=0))
     no_production = sticking | parted | (f.tubing_leak_share > 0)
-    volume = np.where(no_production, 0.0, liquid_out.sum(axis=0))
+    # Net of what leaks back, the liquid passed up by the TV. A pump whose leaks (the plunger's
+    # slip and a leaking SV together) pass back more than it lifts drains its column into the
+    # well: it produces nothing at the surface, where the flowline's check valve holds.
+    volume = np.where(no_production, 0.0, np.maximum(liquid_out.sum(axis=0), 0.0))
     # Seed Eq. 29 at surface conditions: the pump handles liquid at the intake, B_l times its
     # stock-tank volume.
     rate = 1440.0 * (60.0 / period) * volume / well.fluid.formation_volume_factor

@@ -284,3 +284,13 @@ def test_severity_for_inverts_the_range():
         severity_for("standing_valve_leak", 10.0)
     with pytest.raises(ValueError, match="fault parameters"):
         severity_for("tubing_leak", 0.5)
+
+
+def test_a_pump_that_leaks_back_more_than_it_lifts_produces_nothing():
+    """Severe leaks with the plunger's slip pass more back than the pump lifts: the column drains
+    into the well and the surface gets nothing, not a negative rate."""
+    well = load_example("seed_well_06")
+    ids = ["standing_valve_leak", "traveling_valve_leak"] * 2
+    result = simulate(well, fault_parameters(ids, np.array([1.0, 1.0, 0.8, 0.8])), points=200)
+    assert np.all(result.liquid_rate >= 0.0) and np.all(result.volume_per_stroke >= 0.0)
+    assert np.all(result.liquid_rate < 0.02 * simulate(well, fault_parameters(["normal"], 0.0)).liquid_rate[0])
