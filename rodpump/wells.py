@@ -168,11 +168,21 @@ def _beam_in_k(A, C, I, K, P, R, geometry_class, crank_offset_deg) -> BeamGeomet
 #: a Lufkin Mark II as its manufacturer's letters stand in the analysis package's unit record of
 #: well 6679658 (data/field/well_6679658.json, SurfaceUnit: A C I K P, crank offset 23 deg), at the
 #: crank hole R = 47.75 in that well uses (stroke 127.9 in of the unit's 144 in maximum).
+#: A-...: Lufkin air-balanced units (Class III) by their letters A C I K P and the longest crank
+#: radius R [in], as a rod-pump analysis package's surface-unit catalogue lists them (the public
+#: repository vamseeachanta/digitalmodel, MIT licence, commit 3c6044a,
+#: src/digitalmodel/marine_ops/artificial_lift/reference_data/v1/surface_unit_catalog.csv, rows
+#: 1665, 1668, 1678 and 1683: a copy of a 2018 workbook, not the manufacturer's catalogue; its
+#: phase angle 0, no rotation given), at that crank hole's listed stroke.
 BEAM_UNITS: dict[str, BeamGeometry] = {
     "C-320D-256-120": _beam_in(155.00, 111.06, 111.02, 132.01, 231.97, 95.98, 42.01),
     "C-114D-133-54": _beam_in(72, 64, 64, 74.5, 116, 41, 24),
     "C-80D-109-48": _beam_in(64, 56.05, 56, 65.63, 105, 37, 21),
     "M-320D-256-144": _beam_in_k(312, 258, 186, 244.69, 182.37, 47.75, "mark_ii", 23.0),
+    "A-160D-200-74": _beam_in_k(120, 50, 48, 123.69, 114, 15.25, "air_balanced", 0.0),
+    "A-228D-173-100": _beam_in_k(151, 56, 54, 133.42, 122, 18.25, "air_balanced", 0.0),
+    "A-456D-305-144": _beam_in_k(208, 77, 74.58, 200.39, 186, 26.19, "air_balanced", 0.0),
+    "A-640D-305-168": _beam_in_k(231, 88, 85, 232.12, 216, 31.25, "air_balanced", 0.0),
 }
 
 

@@ -1,6 +1,5 @@
 import json
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,19 +11,33 @@ from rodpump.wells import BEAM_UNITS, INCH, BeamGeometry, PumpingUnit
 # Stroke from the kinematics, physics.md section 2 table [in]; the Mark II's is its stroke setting
 # at that crank hole in the vendor's unit record (data/field/well_6679658.json, StrokeLengthSetting).
 CATALOG_STROKES = {"C-320D-256-120": 121.05, "C-114D-133-54": 55.5, "C-80D-109-48": 49.5, "M-320D-256-144": 127.9}
+# The air-balanced units' strokes at their longest crank hole as their catalogue lists them (wells.py
+# BEAM_UNITS names it), two of them at the unit's nominal stroke, 168 and 100 in, to the inch: our
+# four-bar linkage through the catalogue's letters gives them to 0.3 %.
+AIR_BALANCED_STROKES = {"A-160D-200-74": 74.39, "A-228D-173-100": 100.0, "A-456D-305-144": 144.39,
+                        "A-640D-305-168": 168.0}
 
-# A Class III linkage of an air-balanced unit's proportions (equalizer about above the crankshaft,
-# C ~ I), for the kinematics' own checks: not a catalogue unit (none is tabulated here).
-AIR_BALANCED = replace(BeamGeometry(*(x * INCH for x in (210, 120.5, 120, 148.5, 237.88, 86.88, 47))),
-                       geometry_class="air_balanced")
-GEOMETRIES = {**BEAM_UNITS, "air-balanced linkage": AIR_BALANCED}
+GEOMETRIES = BEAM_UNITS  # each class's catalogue units, for the kinematics' own checks
+AIR_BALANCED = BEAM_UNITS["A-456D-305-144"]
 FIELD_WELL = Path(__file__).resolve().parents[2] / "data" / "field" / "well_6679658.json"
 
 
-@pytest.mark.parametrize("designation", list(BEAM_UNITS))
+@pytest.mark.parametrize("designation", list(CATALOG_STROKES))
 def test_catalog_stroke(designation):
     stroke = kinematics.beam_stroke(BEAM_UNITS[designation]) / INCH
     assert stroke == pytest.approx(CATALOG_STROKES[designation], abs=0.1)
+
+
+@pytest.mark.parametrize("designation", list(AIR_BALANCED_STROKES))
+def test_air_balanced_catalogue_stroke(designation):
+    g = BEAM_UNITS[designation]
+    assert g.geometry_class == "air_balanced" and g.lever_sign == 1
+    stroke = kinematics.beam_stroke(g) / INCH
+    assert stroke == pytest.approx(AIR_BALANCED_STROKES[designation], rel=0.003)
+
+
+def test_every_catalogue_unit_has_its_stroke_checked():
+    assert set(BEAM_UNITS) == set(CATALOG_STROKES) | set(AIR_BALANCED_STROKES)
 
 
 @pytest.mark.parametrize("designation", list(GEOMETRIES))
