@@ -36,6 +36,7 @@ from _stack import ROOT, stack, wait_for_job  # noqa: E402
 
 sys.path.insert(0, str(ROOT))
 from rodpump.analysis import downhole_card  # noqa: E402
+from rodpump.dataset import TRAINING_PER_CONDITION  # noqa: E402
 from rodpump.inversion import invert  # noqa: E402
 from rodpump.wells import INCH, UNITS, well_from_dict  # noqa: E402
 
@@ -66,7 +67,7 @@ def _top3(answer: dict) -> list:
     return [[k, round(v, 4)] for k, v in ranked]
 
 
-def well_6679658_report(url: str | None = None, per_condition: int = 64, timeout_s: float = 1800.0,
+def well_6679658_report(url: str | None = None, per_condition: int = TRAINING_PER_CONDITION, timeout_s: float = 1800.0,
                         model_dir: Path | None = None) -> dict:
     """Register, send, train, send again, and score well 6679658 through the HTTP API at ``url``
     (None: a stack of its own with two workers). Returns the issue's keys and a few more."""

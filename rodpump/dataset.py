@@ -98,6 +98,13 @@ PERFECT_MEASUREMENT: dict[str, tuple | float] = {
 STUFFING_BOX_FRICTION: tuple[float, float] = (200.0, 1200.0)
 
 PREPARED_POINTS = 200  # samples per card after preparation (features are taken on these)
+#: Cards per condition of a well's training set (1,024 in all, as the seed's). More are more
+#: accurate on the example wells' simulated cards (bench/accuracy.py, seeds 0 and 1: mean 0.970
+#: and 0.965, weakest class 0.80 and 0.57; at 96, 0.972 and 0.974, 0.83 and 0.77; at 128, 0.980
+#: and 0.977, 0.87 and 0.70), but each loaded model then holds more memory (bench/fleet_scale.py,
+#: 512 sessions: about 810 MB at 64, 1,010-1,020 MB at 96 and 128), and a job takes 1.3-1.6 times
+#: as long. A well's training request may ask for up to 256.
+TRAINING_PER_CONDITION = 64
 
 
 @dataclass(frozen=True)

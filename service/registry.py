@@ -239,7 +239,11 @@ class ModelRegistry:
         else:
             width, expected = session.get_inputs()[0].shape[-1], stored.meta.get("n_features")
             if not isinstance(width, int) or expected in (None, width):
-                return LoadedModel(name, version, stored.meta, session, fleet)
+                # the out-of-distribution parameters as arrays at once: as meta.json's lists of
+                # Python floats (a covariance of the features, k x k) they would hold several
+                # times their size for as long as the version stays loaded
+                meta = stored.meta | {"ood": ood_from_meta(stored.meta.get("ood"))}
+                return LoadedModel(name, version, meta, session, fleet)
             error = ApiError(503, "model_invalid", f"model {name}/{version} takes {width} features, "
                              f"its meta.json says {expected}")
         log.error("%s", error.message)

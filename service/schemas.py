@@ -8,6 +8,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from rodpump.conditions import CONDITION_IDS
+from rodpump.dataset import TRAINING_PER_CONDITION
 
 from .examples import PRODUCTION_RESULT
 
@@ -206,7 +207,7 @@ class Diagnosis(BaseModel):
 class TrainingRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    per_condition: int = Field(64, ge=8, le=256, description="training cards per condition")
+    per_condition: int = Field(TRAINING_PER_CONDITION, ge=8, le=256, description="training cards per condition")
     seed: int = Field(0, ge=0, le=2**31 - 1)
     optimise: bool = Field(False, description="the seed's genetic-algorithm optimisation (slower)")
     calibrate: bool = Field(True, description="fit the well's operating point (motion, stroke rate, damping, "

@@ -110,7 +110,7 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
 
     from rodpump.calibration import calibrate  # noqa: PLC0415
     from rodpump.calibration import registered as registered_calibration  # noqa: PLC0415
-    from rodpump.dataset import measurement_error_at  # noqa: PLC0415
+    from rodpump.dataset import TRAINING_PER_CONDITION, measurement_error_at  # noqa: PLC0415
 
     from .training import train_and_store, training_result  # noqa: PLC0415
 
@@ -141,7 +141,7 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
         measurement_error=None if noise is None else measurement_error_at(
             noise, calibration.values.get("load_ripple_share_of_fluid_load"),
             calibration.values.get("load_offset_share_of_static_max")),
-        per_condition=options.get("per_condition", 64), seed=options.get("seed", 0),
+        per_condition=options.get("per_condition", TRAINING_PER_CONDITION), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress, activate=activate,
         extra_meta={**calibration.as_meta(), "well_digest": digest, "job_id": None if job is None else job.id},
     )

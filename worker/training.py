@@ -13,6 +13,7 @@ from rodpump import onnx_export
 from rodpump.classifiers import CLASSIFIERS, ENSEMBLE, Ensemble, evaluate, fit, optimised_params, predicted_labels
 from rodpump.conditions import CONDITION_IDS
 from rodpump.confidence import fit_confidence
+from rodpump.dataset import TRAINING_PER_CONDITION
 from rodpump.features import DESCRIBED_STATIC_LOADS, IMPROVED, NEEDS_STATIC_LOADS
 
 
@@ -36,7 +37,7 @@ def train_and_store(
     *,
     feature_sets=IMPROVED,
     classifiers=CLASSIFIERS,
-    per_condition: int = 64,
+    per_condition: int = TRAINING_PER_CONDITION,
     validation_per_condition: int = 24,
     seed: int = 0,
     optimise: bool = False,

@@ -5,9 +5,11 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from modelstore import FLEET, FLEET_LOADS, ModelStore
+from rodpump.confidence import ood_from_meta
 from service.errors import ApiError
 from service.registry import ModelRegistry
 
@@ -173,3 +175,14 @@ def test_only_a_model_without_static_loads_has_alike_conditions():
     assert [CONDITION_IDS[k] for k in fleet.alike[0]] == ["gas_influence", "insufficient_liquid"]
     well = LoadedModel("w", "v0001", {"static_loads": {"static_load_min": 1e4, "fluid_load": 2e4}}, None)
     assert well.alike == []
+
+
+def test_a_loaded_model_keeps_its_distance_parameters_as_arrays(tmp_path):
+    """meta.json's out-of-distribution parameters are lists of Python floats (a k x k covariance);
+    a loaded version holds them as arrays, the same numbers, not the lists as well."""
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    stored = ModelStore(FLEET_DIR).active(FLEET).meta["ood"]
+    assert isinstance(stored["whitening"], list)
+    for name, value in ood_from_meta(stored).items():
+        assert isinstance(fleet.meta["ood"][name], type(value))
+        assert np.array_equal(fleet.meta["ood"][name], value) and np.array_equal(fleet.ood[name], value)
