@@ -270,4 +270,8 @@ def public(record: dict, stored: bool) -> dict:
     return {k: v for k, v in record.items() if k not in INTERNAL} | {"stored": stored}
 
 
-INTERNAL = ("card", "measured_at_epoch", "received_at", "card_digest")  # kept, not in an answer
+#: A record's keys for the service's own use, in no view: the measurement's epoch and the card's
+#: digest (the history's order, a repost's check), and the answer an uncertain card abstained
+#: from (what its production inversion fits: services.diagnosed_condition)
+PRIVATE = ("measured_at_epoch", "card_digest", "likeliest")
+INTERNAL = ("card", "received_at", *PRIVATE)  # kept, not in an answer (the card view shows these two)

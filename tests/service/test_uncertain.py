@@ -18,7 +18,7 @@ from rodpump.dataset import simulated_card_set
 from rodpump.features import card_features
 from service.diagnosis import check_cards, classify
 from service.registry import LoadedModel, ModelRegistry
-from service.schemas import CardIn
+from service.schemas import CardIn, Diagnosis
 from tests.conftest import load_example
 from worker.training import train_and_store
 
@@ -44,6 +44,8 @@ def assert_answer_shape(body: dict) -> None:
     assert all(body["probabilities"][c["condition"]] == c["probability"] for c in candidates)
     assert candidates[0]["probability"] == max(body["probabilities"].values())
     assert "ood_score" in body
+    # nothing the OpenAPI document does not say (a batch's answers carry their index too)
+    assert set(body) <= set(Diagnosis.model_fields) | ({"index"} if "index" in body else set())
     if body["condition"] == UNCERTAIN:
         assert body["condition_name"] == UNCERTAIN_NAME
     elif body["condition"] != candidates[0]["condition"]:
@@ -83,6 +85,7 @@ def test_a_card_unlike_any_trained_on_is_answered_uncertain(http, trained, model
     # kept in the history as answered; its plot is titled with its top candidate
     detail = http.get(f"/v1/wells/{WELL_ID}/cards/{body['card_id']}").json()
     assert detail["condition"] == UNCERTAIN and detail["candidates"] == body["candidates"]
+    assert "likeliest" not in detail  # the record's own, for the production job
     assert http.get(f"/v1/wells/{WELL_ID}/cards/{body['card_id']}/plot.png").status_code == 200
     after = _samples(http)
     key = ("rodpump_card_conditions_total", (("condition", UNCERTAIN), ("model", "well")))
