@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from .analysis import downhole_card
 from .cards import prepare_card
 from .conditions import BY_ID, FaultParameters, fault_parameters
 from .kinematics import MEASURED_TRACE_HARMONICS, measured_position
@@ -218,8 +219,6 @@ def _measured_stroke_share(well: Well, period: float, x: np.ndarray, f: np.ndarr
     :func:`rodpump.analysis.downhole_card`) at stroke ``period`` [s]: the same computation on
     both, so that what it leaves out cancels. A pump that fills and delivers as a sound one
     moves liquid in proportion to its plunger's stroke (seed Eq. 29, 1440 N A_p S_p)."""
-    from .analysis import downhole_card  # noqa: PLC0415 - analysis imports the solver, as this does
-
     strokes = np.ptp(downhole_card(np.stack([x, fitted_position]), np.stack([f, fitted_load]), well, period).position,
                      axis=1)
     return float(strokes[0] / max(strokes[1], 1e-9))
