@@ -66,6 +66,26 @@ def corner_sharpness(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     return corner / np.maximum(middle, 1e-9)
 
 
+def _branch_slope(x, y, mask):
+    """Least-squares slope of y on x over the masked samples of each card (B,) [-]."""
+    count = np.maximum(mask.sum(axis=1), 1)
+    x_mean, y_mean = _branch_mean(x, mask), _branch_mean(y, mask)
+    dx, dy = np.where(mask, x - x_mean[:, None], 0.0), np.where(mask, y - y_mean[:, None], 0.0)
+    return np.sum(dx * dy, axis=1) / count / np.maximum(np.sum(dx * dx, axis=1) / count, 1e-12)
+
+
+def load_line_tilt(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Slopes of the upper and the lower load line over the middle of the stroke, normalised
+    load per normalised position [-] (B, 2): (upstroke, downstroke). The rods' inertia tilts
+    both lines alike (m a, with a polished-rod acceleration that falls across the stroke: about
+    -(W_rf / g) w^2 S / (F_max - F_min) on harmonic motion), so a card whose span is mostly its
+    fluid load has flat lines, and one whose span is mostly dynamics a slanted parallelogram."""
+    x, y = _normalised(position, load)
+    middle = (x > MID_STROKE[0]) & (x < MID_STROKE[1])
+    up = upstroke_mask(x)
+    return np.stack([_branch_slope(x, y, up & middle), _branch_slope(x, y, ~up & middle)], axis=1)
+
+
 def pickup_position(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     """Share of the stroke the polished rod has risen when the load first passes half its range
     [-]: about Fo / (2 S kr) on a static card."""
@@ -81,6 +101,8 @@ STATISTICS = {
     "corner_sharpness": corner_sharpness,
     "pickup_position": pickup_position,
     "load_ratio": lambda position, load: load_ratio(np.atleast_2d(load))[:, 0],
+    "upper_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 0],
+    "lower_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 1],
 }
 
 

@@ -6,6 +6,7 @@ import pytest
 from rodpump.card_statistics import (
     corner_sharpness,
     fullness,
+    load_line_tilt,
     pickup_position,
     ripple,
     shape_statistics,
@@ -48,6 +49,14 @@ def test_a_slanted_upper_line_swings():
     position, load = rectangle()
     slanted = load - 5e3 * position  # the upper line falls by a quarter of the fluid load
     assert upstroke_load_swing(position, slanted)[0] == pytest.approx(0.4 * 5e3 / np.ptp(slanted), rel=0.05)
+
+
+def test_inertia_tilts_both_load_lines_alike():
+    position, load = rectangle()
+    assert load_line_tilt(position, load)[0] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # a load falling with position, as m a does on harmonic motion: both lines by the same slope
+    tilted = load - 4e3 * position
+    assert load_line_tilt(position, tilted)[0] == pytest.approx([-4e3 / np.ptp(tilted)] * 2, rel=1e-6)
 
 
 def test_ripple_sees_only_the_high_harmonics():
