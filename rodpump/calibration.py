@@ -19,6 +19,11 @@ surface cards, so that the simulated cards look like the ones its controller sen
   card's damping as its parameter;
 - the load offset: how far the cards' mean load sits from the simulated normal card's
   (:func:`load_offset`), which the training cards then carry as their load cell's offset;
+- the model's misfit: what the simulated normal card at the fitted operating point still misses
+  of the cards in their first six harmonics (:func:`model_misfit`), which the training cards
+  then carry as a random smooth load error of up to that size (``model_misfit`` of
+  :data:`rodpump.dataset.MEASUREMENT_ERROR`): where the simulator cannot draw this well's card,
+  its normal class must be as wide as the miss;
 - the load noise seen in the cards: a robust estimate of white noise from the second
   differences of the load (the median absolute deviation, Donoho & Johnstone 1994, Biometrika
   81(3), applied to the finest-scale differences), as a share of the fluid load -- the unit of
@@ -178,7 +183,7 @@ def fit_damping(well: Well, position: np.ndarray, load: np.ndarray, grid: Sequen
                                      "card_difference_grid": errors.round(5).tolist()}
 
 
-def load_offset(well: Well, load: np.ndarray, **options) -> float:
+def load_offset(well: Well, load: np.ndarray, with_card: bool = False, **options):
     """How far the measured cards' loads (B, n) [N] at equal time steps sit above the simulated
     normal card of ``well`` [N]: the median over the cards of the difference of their means over
     a stroke (the mean polished-rod load of a stroke is the rods' buoyant weight plus the mean
@@ -189,7 +194,23 @@ def load_offset(well: Well, load: np.ndarray, **options) -> float:
     f = np.atleast_2d(np.asarray(load, dtype=float))
     options = {"points": f.shape[1], "max_strokes": 12} | options
     simulated = simulate(well, fault_parameters(["normal"], np.zeros(1)), **options).load[0]
-    return float(np.median(f.mean(axis=1) - simulated.mean()))
+    offset = float(np.median(f.mean(axis=1) - simulated.mean()))
+    return (offset, simulated) if with_card else offset
+
+
+MISFIT_HARMONICS = 6
+
+
+def model_misfit(load: np.ndarray, simulated: np.ndarray, harmonics: int = MISFIT_HARMONICS) -> float:
+    """RMS over a stroke of what the simulated normal card (n,) [N] misses of the measured cards
+    (B, n) [N], both at equal time steps from bottom dead centre, in their first ``harmonics``
+    harmonics (the card's shape, not its noise or its stress-wave ripple), each about its mean
+    (the offset is fitted apart), the median over the cards [N]."""
+    spectrum = np.fft.rfft(np.atleast_2d(load) - simulated[None, :], axis=1)
+    spectrum[:, 0] = 0.0
+    spectrum[:, harmonics + 1:] = 0.0
+    smooth = np.fft.irfft(spectrum, n=load.shape[-1], axis=1)
+    return float(np.median(np.sqrt(np.mean(smooth**2, axis=1))))
 
 
 def _usable(card: Mapping) -> bool:
@@ -249,7 +270,8 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         values |= {"damping": nu, "damping_source": "registered"}
     p_s, card_fluid_load = intake(moving.with_changes(damping=nu))
     calibrated = moving.with_changes(damping=nu, pump_intake_pressure=p_s)
-    offset = load_offset(calibrated, f)
+    offset, simulated = load_offset(calibrated, f, with_card=True)
+    misfit = model_misfit(f, simulated)
     static_load_max = calibrated.buoyant_rod_weight + calibrated.fluid_load
     sigma = float(np.median(noise_level(f)))
     # the roughness a white-noise estimate misses: the load's RMS above the 12th harmonic [N]
@@ -267,5 +289,7 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         "load_ripple_share_of_fluid_load": rough / max(card_fluid_load, 1e-9),
         "load_offset_n": offset,
         "load_offset_share_of_static_max": offset / static_load_max,
+        "model_misfit_n": misfit,
+        "model_misfit_share_of_fluid_load": misfit / max(card_fluid_load, 1e-9),
     }
     return Calibration(calibrated, "cards", values)

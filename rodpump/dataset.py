@@ -38,7 +38,14 @@ OPERATING_POINT_SPREAD: dict[str, float] = {
 #: - ``position_noise`` [fraction of the stroke];
 #: - ``offset`` [fraction of F_smax] and ``gain`` [fraction] of the load cell's calibration;
 #: - ``points_min``, ``points_max``: samples per card;
-#: - ``partial``: share of the cards that miss the last ``partial_missing`` share of the stroke.
+#: - ``partial``: share of the cards that miss the last ``partial_missing`` share of the stroke;
+#: - ``model_misfit``: not the controller's but the simulator's error, what a real well's card
+#:   differs by from the best simulated card of its operating point (Kennedy & O'Hagan 2001,
+#:   "Bayesian calibration of computer models", J. R. Stat. Soc. B 63(3), section 2.1: the model
+#:   inadequacy function), drawn as a smooth random load error in the ``model_misfit_band``
+#:   harmonics of the stroke, amplitude falling as 1/k [RMS, fraction of Fo]. None in this table
+#:   (a registered well's misfit is not known until its cards come:
+#:   :func:`measurement_error_at`); the fleet's, :data:`FLEET_MEASUREMENT_ERROR`.
 MEASUREMENT_ERROR: dict[str, tuple | float] = {
     "noise": ("log", 0.002, 0.015), "ripple": ("log", 0.003, 0.02), "ripple_band": (8, 40),
     "load_step": ("log", 0.002, 0.015), "quantised": 0.5, "position_step": ("log", 0.001, 0.005),
@@ -47,14 +54,18 @@ MEASUREMENT_ERROR: dict[str, tuple | float] = {
 }
 
 
-def measurement_error_at(noise: float, ripple: float | None = None, offset: float | None = None) -> dict:
+def measurement_error_at(noise: float, ripple: float | None = None, offset: float | None = None,
+                         misfit: float | None = None) -> dict:
     """:data:`MEASUREMENT_ERROR` around what a well's own cards show: white load noise ``noise``
     [fraction of Fo] drawn from half to twice it, and, where given, the roughness ``ripple``
     above the 12th harmonic [RMS, fraction of Fo] as the band-limited ripple, from a third of it
     to it (the simulated card carries its own stress waves), each within the table's range
     widened 2x; and, where given, the load ``offset`` its cards carry [fraction of F_smax]
-    (rodpump.calibration.load_offset) as the centre of the table's offset range. A well
-    calibrated on its cards trains on the roughness and the load level its controller shows."""
+    (rodpump.calibration.load_offset) as the centre of the table's offset range; and, where
+    given, the ``misfit`` of the simulated normal card against its cards
+    (rodpump.calibration.model_misfit) [RMS, fraction of Fo] as the model misfit, from half of
+    it to it. A well calibrated on its cards trains on the roughness, the load level and the
+    simulator's misfit that its cards show."""
     low, high = MEASUREMENT_ERROR["noise"][1:]
     centre = float(np.clip(noise, low / 2, 2 * high))
     error = MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}
@@ -65,6 +76,8 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
     if offset is not None:
         low, high = MEASUREMENT_ERROR["offset"]
         error["offset"] = (offset + low, offset + high)
+    if misfit is not None and misfit > 0:
+        error["model_misfit"] = ("log", misfit / 2, misfit)
     return error
 
 
@@ -72,22 +85,29 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
 #: table's cards at every harmonic from the 4th to the 48th (``bench/field.py``'s
 #: ``ripple_spectrum``), so the fleet, which diagnoses cards of wells it knows nothing of, trains
 #: on noise and ripple up to twice the table's. A well's own model trains on what its cards show.
+#: And on a model misfit of 2 to 10 % of Fo: the one real well with all its data
+#: (data/field/well_6679658.json) differs from its calibrated normal card by 10.6 % of Fo in the
+#: first six harmonics, and no damping, intake pressure, stroke rate, gain or offset brings the
+#: whole card nearer than 11 % (docs/field.md); a fleet model that knows nothing of a well's string is taught that
+#: a card's shape may be that far from the simulator's and still be what it is.
 FLEET_MEASUREMENT_ERROR: dict[str, tuple | float] = MEASUREMENT_ERROR | {
-    "noise": ("log", 0.003, 0.03), "ripple": ("log", 0.006, 0.04)}
+    "noise": ("log", 0.003, 0.03), "ripple": ("log", 0.006, 0.04), "model_misfit": ("log", 0.02, 0.1)}
 #: The fleet model's calibration cards (the example wells' cards, on which its temperature is
 #: fitted, rodpump.confidence.fit_confidence's ``shifted``): drawn otherwise than its training
 #: cards in their wells and in their roughness too, half again as rough as
 #: :data:`FLEET_MEASUREMENT_ERROR`, as the field's cards are against the fleet's training cards
 #: above the 12th harmonic (0.028 of the load range against 0.018, median; ``bench/field.py``'s
-#: ``ripple``). A temperature fitted where the field is, not where the training set is.
+#: ``ripple``), and their model misfit as well. A temperature fitted where the field is, not
+#: where the training set is.
 FLEET_CALIBRATION_MEASUREMENT_ERROR: dict[str, tuple | float] = FLEET_MEASUREMENT_ERROR | {
-    "noise": ("log", 0.0045, 0.045), "ripple": ("log", 0.009, 0.06)}
+    "noise": ("log", 0.0045, 0.045), "ripple": ("log", 0.009, 0.06), "model_misfit": ("log", 0.03, 0.15)}
 
 #: No measurement error at all: what a table given to :func:`measure` leaves out is taken from here.
 PERFECT_MEASUREMENT: dict[str, tuple | float] = {
     "noise": 0.0, "ripple": 0.0, "ripple_band": (8, 40), "load_step": 0.0, "quantised": 0.0,
     "position_step": 0.0, "position_noise": 0.0, "offset": 0.0, "gain": 0.0,
     "points_min": 200, "points_max": 200, "partial": 0.0, "partial_missing": 0.0,
+    "model_misfit": 0.0, "model_misfit_band": (1, 6),
 }
 
 #: Friction of the polished rod in the stuffing box [N], drawn uniformly per card: about 45 to
@@ -192,6 +212,9 @@ def measure(position: np.ndarray, load: np.ndarray, fluid_load: float, static_lo
     # what the load cell feeds the controller: calibration error and vibration, smooth in time
     felt = load * (1 + draw(error["gain"]))[:, None] + (draw(error["offset"]) * static_load_max)[:, None]
     felt = felt + load_ripple(rng, n, samples, error["ripple_band"]) * (draw(error["ripple"]) * fluid_load)[:, None]
+    if not np.isscalar(error["model_misfit"]) or error["model_misfit"] > 0:  # no draws where there is none
+        felt = felt + load_ripple(rng, n, samples, error["model_misfit_band"]) * (
+            draw(error["model_misfit"]) * fluid_load)[:, None]
     # what the controller records at its own sample times: noise and its resolution
     noise, position_noise = draw(error["noise"]) * fluid_load, draw(error["position_noise"])
     quantised = rng.uniform(0, 1, n) < error["quantised"]

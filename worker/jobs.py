@@ -140,7 +140,8 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
         calibration.well, store, well_id,
         measurement_error=None if noise is None else measurement_error_at(
             noise, calibration.values.get("load_ripple_share_of_fluid_load"),
-            calibration.values.get("load_offset_share_of_static_max")),
+            calibration.values.get("load_offset_share_of_static_max"),
+            calibration.values.get("model_misfit_share_of_fluid_load")),
         per_condition=options.get("per_condition", TRAINING_PER_CONDITION), seed=options.get("seed", 0),
         optimise=options.get("optimise", False), progress=report_progress, activate=activate,
         extra_meta={**calibration.as_meta(), "well_digest": digest, "job_id": None if job is None else job.id},

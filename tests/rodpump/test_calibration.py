@@ -67,6 +67,23 @@ def test_recovers_a_load_offset_and_the_training_cards_carry_it():
     assert high - low == pytest.approx(MEASUREMENT_ERROR["offset"][1] - MEASUREMENT_ERROR["offset"][0])
 
 
+def test_the_models_misfit_is_the_shape_the_simulator_does_not_give():
+    """Cards of the registered well itself are fitted to about their noise in the first six
+    harmonics; cards with a load the simulator has no term for (a smooth bump of 4 % of Fo in the
+    2nd harmonic, as a missing friction or fluid inertia might make) show it as the misfit."""
+    well = load_example("seed_well_06")
+    cards = _measured_cards(well, noise=0.002)
+    sound = calibrate(well, cards, fit_damping_too=False).values
+    assert sound["model_misfit_share_of_fluid_load"] < 0.01
+    added = []
+    for c in cards:
+        phase = 2 * np.pi * (np.array(c["time_s"]) - c["time_s"][0]) / well.period
+        added.append(c | {"load_n": (np.array(c["load_n"]) + 0.04 * np.sqrt(2) * well.fluid_load
+                                     * np.cos(2 * phase)).tolist()})
+    bent = calibrate(well, added, fit_damping_too=False).values
+    assert bent["model_misfit_share_of_fluid_load"] == pytest.approx(0.04, rel=0.15)
+
+
 def test_reversed_cards_and_stamps():
     true = load_example("seed_well_06").with_changes(damping=0.05)
     cards = _measured_cards(true, count=3)

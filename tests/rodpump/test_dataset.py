@@ -107,6 +107,27 @@ def test_stuffing_box_friction_does_work_twice_its_force_times_the_stroke():
     assert work[0] == pytest.approx(2 * 1500.0 * stroke, rel=0.05)
 
 
+def test_model_misfit_is_a_smooth_load_error_of_its_size_and_costs_no_draws_where_there_is_none():
+    """The model-discrepancy term: a random smooth load error in harmonics 1-6 of the stroke of
+    the drawn RMS share of Fo; a table without it measures the same cards with the same draws."""
+    from rodpump.dataset import PERFECT_MEASUREMENT, measure
+
+    samples, fluid_load = 400, 2e4
+    t = np.arange(samples) / samples
+    position = np.repeat((0.5 * 3.0 * (1 - np.cos(2 * np.pi * t)))[None, :], 8, axis=0)
+    load = np.full((8, samples), 5e4)
+    _, loads = measure(position, load, fluid_load, 8e4, np.random.default_rng(3),
+                       PERFECT_MEASUREMENT | {"model_misfit": 0.05, "points_min": samples, "points_max": samples})
+    for f in loads:
+        error = f - 5e4
+        assert np.sqrt(np.mean(error**2)) == pytest.approx(0.05 * fluid_load, rel=0.05)
+        spectrum = np.abs(np.fft.rfft(error))
+        assert np.sum(spectrum[7:] ** 2) < 1e-3 * np.sum(spectrum[1:7] ** 2)  # shape, not ripple
+    same = [measure(position, load, fluid_load, 8e4, np.random.default_rng(4), table)[1]
+            for table in (MEASUREMENT_ERROR, MEASUREMENT_ERROR | {"model_misfit": 0.0})]
+    assert all(np.array_equal(a, b) for a, b in zip(*same))
+
+
 def test_a_calibrated_wells_measurement_model_centres_on_what_its_cards_show():
     from rodpump.dataset import measurement_error_at
 
@@ -115,5 +136,8 @@ def test_a_calibrated_wells_measurement_model_centres_on_what_its_cards_show():
     assert error["ripple"] == ("log", pytest.approx(0.01), 0.03)
     assert error["points_min"] == MEASUREMENT_ERROR["points_min"]  # the rest is the table's
     assert measurement_error_at(0.004)["ripple"] == MEASUREMENT_ERROR["ripple"]
+    # the shape no operating point of the simulator gives it: up to the misfit its cards show
+    assert measurement_error_at(0.004, misfit=0.08)["model_misfit"] == ("log", 0.04, 0.08)
+    assert "model_misfit" not in measurement_error_at(0.004)
     # a wild estimate is kept within the table's range widened twice
     assert measurement_error_at(1.0)["noise"][2] == pytest.approx(4 * MEASUREMENT_ERROR["noise"][2])

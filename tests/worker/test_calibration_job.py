@@ -48,6 +48,10 @@ def test_cards_calibrate_the_training_well(monkeypatch, tmp_path):
     assert abs(meta["calibration"]["strokes_per_minute"] / true.strokes_per_minute - 1) < 0.005
     assert seen["well"].unit.kind == "measured"
     assert seen["well"].damping == meta["calibration"]["damping"]
+    # the training cards carry up to the misfit the cards show against the calibrated normal card
+    misfit = meta["calibration"]["model_misfit_share_of_fluid_load"]
+    assert 0 < misfit < 0.01  # cards the simulator made itself
+    assert seen["measurement_error"]["model_misfit"] == ("log", misfit / 2, misfit)
 
 
 def test_unusable_cards_fall_back_to_registered(monkeypatch, tmp_path):
