@@ -54,6 +54,13 @@ MEASUREMENT_ERROR: dict[str, tuple | float] = {
 }
 
 
+#: The largest model misfit a calibrated well's training cards carry [RMS, fraction of Fo]: twice
+#: the fleet's top (:data:`FLEET_MEASUREMENT_ERROR`). Cards farther than that from the simulated
+#: normal card are not a sound pump's, whatever the simulator leaves out (the calibration takes a
+#: well's recent cards to be mostly normal), and teaching that miss would blur every class.
+MAX_MODEL_MISFIT = 0.2
+
+
 def measurement_error_at(noise: float, ripple: float | None = None, offset: float | None = None,
                          misfit: float | None = None) -> dict:
     """:data:`MEASUREMENT_ERROR` around what a well's own cards show: white load noise ``noise``
@@ -64,7 +71,7 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
     (rodpump.calibration.load_offset) as the centre of the table's offset range; and, where
     given, the ``misfit`` of the simulated normal card against its cards
     (rodpump.calibration.model_misfit) [RMS, fraction of Fo] as the model misfit, from half of
-    it to it. A well calibrated on its cards trains on the roughness, the load level and the
+    it to it, at most :data:`MAX_MODEL_MISFIT`. A well calibrated on its cards trains on the roughness, the load level and the
     simulator's misfit that its cards show."""
     low, high = MEASUREMENT_ERROR["noise"][1:]
     centre = float(np.clip(noise, low / 2, 2 * high))
@@ -77,7 +84,8 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
         low, high = MEASUREMENT_ERROR["offset"]
         error["offset"] = (offset + low, offset + high)
     if misfit is not None and misfit > 0:
-        error["model_misfit"] = ("log", misfit / 2, misfit)
+        top = min(float(misfit), MAX_MODEL_MISFIT)
+        error["model_misfit"] = ("log", top / 2, top)
     return error
 
 

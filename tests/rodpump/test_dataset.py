@@ -139,5 +139,7 @@ def test_a_calibrated_wells_measurement_model_centres_on_what_its_cards_show():
     # the shape no operating point of the simulator gives it: up to the misfit its cards show
     assert measurement_error_at(0.004, misfit=0.08)["model_misfit"] == ("log", 0.04, 0.08)
     assert "model_misfit" not in measurement_error_at(0.004)
+    # cards this far from a sound pump's are not the simulator's miss: the training carries at most
+    assert measurement_error_at(0.004, misfit=0.6)["model_misfit"] == ("log", 0.1, 0.2)
     # a wild estimate is kept within the table's range widened twice
     assert measurement_error_at(1.0)["noise"][2] == pytest.approx(4 * MEASUREMENT_ERROR["noise"][2])
