@@ -283,13 +283,16 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         # the part of the card's fluid load no intake pressure between the casing pressure and a
         # full column explains (friction, a load-cell error or the registered lift)
         "fluid_load_unexplained_n": card_fluid_load - calibrated.fluid_load,
+        # shares of the calibrated well's fluid load, by which the training cards' measurement
+        # model scales them (rodpump.dataset.measure): positive where the pump card's gap is not
+        # (cards that are not a sound pump's, a pound's, say)
         "load_noise_n": sigma,
-        "load_noise_share_of_fluid_load": sigma / max(card_fluid_load, 1e-9),
+        "load_noise_share_of_fluid_load": sigma / calibrated.fluid_load,
         "load_ripple_n": rough,
-        "load_ripple_share_of_fluid_load": rough / max(card_fluid_load, 1e-9),
+        "load_ripple_share_of_fluid_load": rough / calibrated.fluid_load,
         "load_offset_n": offset,
         "load_offset_share_of_static_max": offset / static_load_max,
         "model_misfit_n": misfit,
-        "model_misfit_share_of_fluid_load": misfit / max(card_fluid_load, 1e-9),
+        "model_misfit_share_of_fluid_load": misfit / calibrated.fluid_load,
     }
     return Calibration(calibrated, "cards", values)

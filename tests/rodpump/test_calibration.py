@@ -84,6 +84,26 @@ def test_the_models_misfit_is_the_shape_the_simulator_does_not_give():
     assert bent["model_misfit_share_of_fluid_load"] == pytest.approx(0.04, rel=0.15)
 
 
+def test_pounding_cards_give_shares_of_the_calibrated_fluid_load():
+    """Pounding cards (the calibration takes cards to be mostly normal): their pump card's
+    load-line gap comes out below zero, yet the noise, ripple and misfit are shares of the
+    calibrated well's fluid load, which the training cards are scaled by: finite, and the misfit
+    large, as it is (the training carries at most rodpump.dataset.MAX_MODEL_MISFIT of it)."""
+    from rodpump.solver import simulate_conditions
+
+    well = load_example("seed_well_06")
+    sim = simulate_conditions(well, ["insufficient_liquid"] * 3, np.full(3, 0.5), points=240)
+    cards = [{"position_m": sim.position[i].tolist(), "load_n": sim.load[i].tolist(), "time_s": sim.time[i].tolist()}
+             for i in range(3)]
+    values = calibrate(well, cards).values
+    fluid_load = values["fluid_load_n"]
+    assert fluid_load > 0
+    for name in ("load_noise", "load_ripple", "model_misfit"):
+        assert values[f"{name}_share_of_fluid_load"] == pytest.approx(values[f"{name}_n"] / fluid_load)
+    assert values["load_noise_share_of_fluid_load"] < 0.05
+    assert values["model_misfit_share_of_fluid_load"] > 0.2
+
+
 def test_reversed_cards_and_stamps():
     true = load_example("seed_well_06").with_changes(damping=0.05)
     cards = _measured_cards(true, count=3)
