@@ -45,6 +45,7 @@ from .analysis import downhole_card
 from .card_statistics import ripple
 from .cards import measured_cards, prepare_cards
 from .conditions import fault_parameters
+from .dataset import MODEL_MISFIT_BAND
 from .inversion import card_difference, parabola_minimum
 from .solver import Perturbation, simulate
 from .wells import PumpingUnit, Well
@@ -183,25 +184,26 @@ def fit_damping(well: Well, position: np.ndarray, load: np.ndarray, grid: Sequen
                                      "card_difference_grid": errors.round(5).tolist()}
 
 
-def load_offset(well: Well, load: np.ndarray, with_card: bool = False, **options):
+def normal_card(well: Well, points: int, **options) -> np.ndarray:
+    """The simulated normal surface card of ``well``: its loads [N] (points,) at equal time steps
+    from bottom dead centre. ``options`` go to :func:`rodpump.solver.simulate`."""
+    options = {"points": points, "max_strokes": 12} | options
+    return simulate(well, fault_parameters(["normal"], np.zeros(1)), **options).load[0]
+
+
+def load_offset(load: np.ndarray, simulated: np.ndarray) -> float:
     """How far the measured cards' loads (B, n) [N] at equal time steps sit above the simulated
-    normal card of ``well`` [N]: the median over the cards of the difference of their means over
-    a stroke (the mean polished-rod load of a stroke is the rods' buoyant weight plus the mean
-    pump load; the rods' dynamic loads and the stuffing box's friction average out). A load
-    cell's offset, or what the simulator leaves out of the pump's load (plunger friction, a rod
-    weight the registered string does not give): either way what this well's cards carry, and
-    so what its training cards must carry too. ``options`` go to :func:`rodpump.solver.simulate`."""
+    normal card's (n,) [N] (:func:`normal_card`): the median over the cards of the difference of
+    their means over a stroke (the mean polished-rod load of a stroke is the rods' buoyant weight
+    plus the mean pump load; the rods' dynamic loads and the stuffing box's friction average
+    out). A load cell's offset, or what the simulator leaves out of the pump's load (plunger
+    friction, a rod weight the registered string does not give): either way what this well's
+    cards carry, and so what its training cards must carry too."""
     f = np.atleast_2d(np.asarray(load, dtype=float))
-    options = {"points": f.shape[1], "max_strokes": 12} | options
-    simulated = simulate(well, fault_parameters(["normal"], np.zeros(1)), **options).load[0]
-    offset = float(np.median(f.mean(axis=1) - simulated.mean()))
-    return (offset, simulated) if with_card else offset
+    return float(np.median(f.mean(axis=1) - simulated.mean()))
 
 
-MISFIT_HARMONICS = 6
-
-
-def model_misfit(load: np.ndarray, simulated: np.ndarray, harmonics: int = MISFIT_HARMONICS) -> float:
+def model_misfit(load: np.ndarray, simulated: np.ndarray, harmonics: int = MODEL_MISFIT_BAND[1]) -> float:
     """RMS over a stroke of what the simulated normal card (n,) [N] misses of the measured cards
     (B, n) [N], both at equal time steps from bottom dead centre, in their first ``harmonics``
     harmonics (the card's shape, not its noise or its stress-wave ripple), each about its mean
@@ -270,8 +272,8 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         values |= {"damping": nu, "damping_source": "registered"}
     p_s, card_fluid_load = intake(moving.with_changes(damping=nu))
     calibrated = moving.with_changes(damping=nu, pump_intake_pressure=p_s)
-    offset, simulated = load_offset(calibrated, f, with_card=True)
-    misfit = model_misfit(f, simulated)
+    simulated = normal_card(calibrated, f.shape[1])
+    offset, misfit = load_offset(f, simulated), model_misfit(f, simulated)
     static_load_max = calibrated.buoyant_rod_weight + calibrated.fluid_load
     sigma = float(np.median(noise_level(f)))
     # the roughness a white-noise estimate misses: the load's RMS above the 12th harmonic [N]

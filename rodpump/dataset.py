@@ -54,6 +54,9 @@ MEASUREMENT_ERROR: dict[str, tuple | float] = {
 }
 
 
+#: Harmonics of the stroke the model misfit lies in: a card's shape, below the rods' stress-wave
+#: ripple (``ripple_band``) and the noise.
+MODEL_MISFIT_BAND = (1, 6)
 #: The largest model misfit a calibrated well's training cards carry [RMS, fraction of Fo]: twice
 #: the fleet's top (:data:`FLEET_MEASUREMENT_ERROR`). Cards farther than that from the simulated
 #: normal card are not a sound pump's, whatever the simulator leaves out (the calibration takes a
@@ -71,8 +74,8 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
     (rodpump.calibration.load_offset) as the centre of the table's offset range; and, where
     given, the ``misfit`` of the simulated normal card against its cards
     (rodpump.calibration.model_misfit) [RMS, fraction of Fo] as the model misfit, from half of
-    it to it, at most :data:`MAX_MODEL_MISFIT`. A well calibrated on its cards trains on the roughness, the load level and the
-    simulator's misfit that its cards show."""
+    it to it, at most :data:`MAX_MODEL_MISFIT`. A well calibrated on its cards trains on the
+    roughness, the load level and the simulator's misfit that its cards show."""
     low, high = MEASUREMENT_ERROR["noise"][1:]
     centre = float(np.clip(noise, low / 2, 2 * high))
     error = MEASUREMENT_ERROR | {"noise": ("log", centre / 2, centre * 2)}
@@ -96,8 +99,9 @@ def measurement_error_at(noise: float, ripple: float | None = None, offset: floa
 #: And on a model misfit of 2 to 10 % of Fo: the one real well with all its data
 #: (data/field/well_6679658.json) differs from its calibrated normal card by 10.6 % of Fo in the
 #: first six harmonics, and no damping, intake pressure, stroke rate, gain or offset brings the
-#: whole card nearer than 11 % (docs/field.md); a fleet model that knows nothing of a well's string is taught that
-#: a card's shape may be that far from the simulator's and still be what it is.
+#: whole card nearer than 11 % (docs/field.md). A fleet model that knows nothing of a well's
+#: string is taught that a card's shape may be that far from the simulator's and still be what
+#: it is.
 FLEET_MEASUREMENT_ERROR: dict[str, tuple | float] = MEASUREMENT_ERROR | {
     "noise": ("log", 0.003, 0.03), "ripple": ("log", 0.006, 0.04), "model_misfit": ("log", 0.02, 0.1)}
 #: The fleet model's calibration cards (the example wells' cards, on which its temperature is
@@ -115,7 +119,7 @@ PERFECT_MEASUREMENT: dict[str, tuple | float] = {
     "noise": 0.0, "ripple": 0.0, "ripple_band": (8, 40), "load_step": 0.0, "quantised": 0.0,
     "position_step": 0.0, "position_noise": 0.0, "offset": 0.0, "gain": 0.0,
     "points_min": 200, "points_max": 200, "partial": 0.0, "partial_missing": 0.0,
-    "model_misfit": 0.0, "model_misfit_band": (1, 6),
+    "model_misfit": 0.0, "model_misfit_band": MODEL_MISFIT_BAND,
 }
 
 #: Friction of the polished rod in the stuffing box [N], drawn uniformly per card: about 45 to
@@ -220,7 +224,8 @@ def measure(position: np.ndarray, load: np.ndarray, fluid_load: float, static_lo
     # what the load cell feeds the controller: calibration error and vibration, smooth in time
     felt = load * (1 + draw(error["gain"]))[:, None] + (draw(error["offset"]) * static_load_max)[:, None]
     felt = felt + load_ripple(rng, n, samples, error["ripple_band"]) * (draw(error["ripple"]) * fluid_load)[:, None]
-    if not np.isscalar(error["model_misfit"]) or error["model_misfit"] > 0:  # no draws where there is none
+    # none in the table, none drawn: the random streams of the tables without it stay as they were
+    if not np.isscalar(error["model_misfit"]) or error["model_misfit"] > 0:
         felt = felt + load_ripple(rng, n, samples, error["model_misfit_band"]) * (
             draw(error["model_misfit"]) * fluid_load)[:, None]
     # what the controller records at its own sample times: noise and its resolution
