@@ -68,10 +68,9 @@ def corner_sharpness(position: np.ndarray, load: np.ndarray) -> np.ndarray:
 
 def _branch_slope(x, y, mask):
     """Least-squares slope of y on x over the masked samples of each card (B,) [-]."""
-    count = np.maximum(mask.sum(axis=1), 1)
     x_mean, y_mean = _branch_mean(x, mask), _branch_mean(y, mask)
     dx, dy = np.where(mask, x - x_mean[:, None], 0.0), np.where(mask, y - y_mean[:, None], 0.0)
-    return np.sum(dx * dy, axis=1) / count / np.maximum(np.sum(dx * dx, axis=1) / count, 1e-12)
+    return np.sum(dx * dy, axis=1) / np.maximum(np.sum(dx * dx, axis=1), 1e-12)
 
 
 def load_line_tilt(position: np.ndarray, load: np.ndarray) -> np.ndarray:
