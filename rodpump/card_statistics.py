@@ -93,6 +93,16 @@ def pickup_position(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     return np.where(above.any(axis=1), x[np.arange(x.shape[0]), np.argmax(above, axis=1)], 1.0)
 
 
+def motion_distortion(position: np.ndarray) -> np.ndarray:
+    """Amplitude of the polished-rod position's second harmonic over its first [-]: 0 on
+    simple harmonic motion, about 0.07 on a conventional beam unit (the crank and pitman's
+    quick return), the mark of how a card's position was made. A controller that derives the
+    position from a crank angle on a sinusoid, or a unit that moves as one, gives near 0."""
+    x = unit_normalise(np.atleast_2d(position))
+    harmonics = np.abs(np.fft.rfft(x - x.mean(axis=1, keepdims=True), axis=1))
+    return harmonics[:, 2] / np.maximum(harmonics[:, 1], 1e-12)
+
+
 STATISTICS = {
     "upstroke_load_swing": upstroke_load_swing,
     "fullness": fullness,
@@ -102,6 +112,7 @@ STATISTICS = {
     "load_ratio": lambda position, load: load_ratio(np.atleast_2d(load))[:, 0],
     "upper_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 0],
     "lower_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 1],
+    "motion_distortion": lambda position, load: motion_distortion(position),
 }
 
 

@@ -3,15 +3,19 @@
 import numpy as np
 import pytest
 
+from rodpump import kinematics
+
 from rodpump.card_statistics import (
     corner_sharpness,
     fullness,
     load_line_tilt,
+    motion_distortion,
     pickup_position,
     ripple,
     shape_statistics,
     upstroke_load_swing,
 )
+from rodpump.wells import BEAM_UNITS, PumpingUnit
 
 N = 400
 
@@ -57,6 +61,17 @@ def test_inertia_tilts_both_load_lines_alike():
     # a load falling with position, as m a does on harmonic motion: both lines by the same slope
     tilted = load - 4e3 * position
     assert load_line_tilt(position, tilted)[0] == pytest.approx([-4e3 / np.ptp(tilted)] * 2, rel=1e-6)
+
+
+def test_motion_distortion_tells_a_beam_units_motion_from_a_harmonic_one():
+    tau = np.arange(N) / N
+    harmonic = kinematics.polished_rod_position(PumpingUnit("harmonic"), 3.0, tau)
+    conventional = kinematics.polished_rod_position(
+        PumpingUnit("beam", BEAM_UNITS["C-320D-256-120"], "C-320D-256-120"), 3.0, tau)
+    assert motion_distortion(harmonic[None, :])[0] == pytest.approx(0.0, abs=1e-9)
+    # the crank and pitman's quick return: a few hundredths, as a crank-slider's R / 4L or so
+    assert 0.03 < motion_distortion(conventional[None, :])[0] < 0.15
+    assert motion_distortion(2 * conventional[None, :] + 1)[0] == pytest.approx(motion_distortion(conventional[None, :])[0])
 
 
 def test_ripple_sees_only_the_high_harmonics():
