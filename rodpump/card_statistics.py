@@ -93,6 +93,29 @@ def pickup_position(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     return np.where(above.any(axis=1), x[np.arange(x.shape[0]), np.argmax(above, axis=1)], 1.0)
 
 
+UNLOADING = (0.8, 0.2)  # shares of the load range between which the downstroke's unloading is read
+
+
+def unloading_span(position: np.ndarray, load: np.ndarray) -> np.ndarray:
+    """Where the downstroke's unloading starts and ends, as shares of the stroke travelled down
+    from the top [-] (B, 2): the first sample at which the normalised load falls below
+    ``UNLOADING[0]`` and below ``UNLOADING[1]``. Near 0 and a few hundredths on a normal card; a fluid pound
+    holds its load until the plunger meets the liquid and then drops it over a short span, gas
+    influence starts at once and spreads the drop as the gas compresses (its end is about
+    1 - fillage either way)."""
+    x, y = _normalised(position, load)
+    n = x.shape[1]
+    top = np.argmax(x, axis=1)
+    down = np.arange(n)[None, :] >= top[:, None]
+    rows = np.arange(x.shape[0])
+    ends = []
+    for level in UNLOADING:
+        below = down & (y < level)
+        first = np.where(below.any(axis=1), np.argmax(below, axis=1), n - 1)
+        ends.append(1.0 - x[rows, first])
+    return np.stack(ends, axis=1)
+
+
 def motion_distortion(position: np.ndarray) -> np.ndarray:
     """Amplitude of the polished-rod position's second harmonic over its first [-]: 0 on
     simple harmonic motion, about 0.07 on a conventional beam unit (the crank and pitman's
@@ -112,6 +135,8 @@ STATISTICS = {
     "load_ratio": lambda position, load: load_ratio(np.atleast_2d(load))[:, 0],
     "upper_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 0],
     "lower_line_tilt": lambda position, load: load_line_tilt(position, load)[:, 1],
+    "unloading_start": lambda position, load: unloading_span(position, load)[:, 0],
+    "unloading_end": lambda position, load: unloading_span(position, load)[:, 1],
     "motion_distortion": lambda position, load: motion_distortion(position),
 }
 

@@ -13,6 +13,7 @@ from rodpump.card_statistics import (
     pickup_position,
     ripple,
     shape_statistics,
+    unloading_span,
     upstroke_load_swing,
 )
 from rodpump.wells import BEAM_UNITS, PumpingUnit
@@ -72,6 +73,17 @@ def test_motion_distortion_tells_a_beam_units_motion_from_a_harmonic_one():
     # the crank and pitman's quick return: a few hundredths, as a crank-slider's R / 4L or so
     assert 0.03 < motion_distortion(conventional[None, :])[0] < 0.15
     assert motion_distortion(2 * conventional[None, :] + 1)[0] == pytest.approx(motion_distortion(conventional[None, :])[0])
+
+
+def test_a_pound_holds_its_load_and_drops_it_where_the_plunger_meets_the_liquid():
+    position, load = rectangle()
+    assert unloading_span(position, load)[0] == pytest.approx([0.005, 0.016], abs=0.01)
+    # a barrel 60 % full: the load held over the top 40 % of the downstroke, then dropped over 2 %
+    t = np.arange(N) / N
+    x = position[0]
+    held = np.where((t >= 0.5) & (x > 0.4), 1.0, np.clip((x - 0.38) / 0.02, 0, 1))
+    pounding = np.where(t < 0.5, (load[0] - 1e4) / 2e4, held)
+    assert unloading_span(position, 1e4 + 2e4 * pounding[None, :])[0] == pytest.approx([0.61, 0.62], abs=0.01)
 
 
 def test_ripple_sees_only_the_high_harmonics():
