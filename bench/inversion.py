@@ -32,6 +32,11 @@ nothing, and the case is counted in ``near_zero_truth``. ``misdiagnosed`` counts
 case, kept for comparison (truth at the nominal operating point, white noise only, no load-cell
 error, the condition given), ``--nominal-per-condition`` cards a condition and well.
 
+``baseline_simulation_seconds``: in the same run, before the cases and after them, the median
+of three simulations of one batch as large as the inversion's coarse grid (48 normal cards of
+the first well); ``median_seconds_in_baselines`` is ``median_seconds`` over it, the figure to
+compare across machines (this machine is shared and its speed varies from session to session).
+
 ``field.6679658``: the real well's card (bench/field_well.py's files, in time order) inverted as a
 normal card (the vendor's analysis: 98 % fillage), the daily rate at the well test's 20.15 pumping
 hours (the well's ``pumping_hours_per_day``) against the well test's liquid.
@@ -153,6 +158,20 @@ def field_well_6679658() -> dict:
             "load_offset_n": round(result.load_offset, 1), "fit_error": round(result.fit_error, 4)}
 
 
+BASELINE_CARDS = 48  # the coarse grid's batch: 16 parameter values x 3 dampings (rodpump.inversion)
+
+
+def baseline_seconds(well: Well, repeats: int = 3) -> float:
+    """Median wall time [s] of one forward simulation of :data:`BASELINE_CARDS` normal cards."""
+    faults = fault_parameters(["normal"] * BASELINE_CARDS)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        simulate(well, faults)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def summary(cases: list[dict], prefix: str = "") -> dict:
     errors = np.array([c["error"] for c in cases])
     seconds = [c["seconds"] for c in cases if c["seconds"] is not None]
@@ -182,6 +201,7 @@ def main() -> None:
     bar = ProgressBar("inversion")
     started = time.perf_counter()
     cases, nominal = [], []
+    baselines = [baseline_seconds(load_example(WELLS[0]))]
     with tempfile.TemporaryDirectory() as tmp:
         store = ModelStore(tmp)
         for k, name in enumerate(WELLS):
@@ -192,13 +212,18 @@ def main() -> None:
             cases += honest_cases(well, name, store, args.per_condition, rng,
                                   lambda stage, fraction: bar(stage, (k + 0.4 + 0.5 * fraction) / len(WELLS)))
             nominal += nominal_cases(well, name, args.nominal_per_condition, rng)
+    baselines.append(baseline_seconds(load_example(WELLS[0])))
     bar("well 6679658", 0.99)
     field = field_well_6679658()
     bar("done", 1.0)
     errors = {c: [x["error"] for x in cases if x["condition"] == c] for c in FEASIBLE}
     worst = sorted(cases, key=lambda c: -c["error"])[:3]
+    baseline = float(np.median(baselines))
+    result = summary(cases)
     print(json.dumps({
-        **summary(cases),
+        **result,
+        "baseline_simulation_seconds": round(baseline, 3),
+        "median_seconds_in_baselines": round(result["median_seconds"] / baseline, 2),
         "misdiagnosed": int(sum(c["diagnosed"] != c["condition"] for c in cases)),
         "no_rate": sum(c["rate"] is None for c in cases),
         "field": {"6679658": field},
