@@ -85,12 +85,16 @@ def load_line_tilt(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     return np.stack([_branch_slope(x, y, up & middle), _branch_slope(x, y, ~up & middle)], axis=1)
 
 
+def _first_position(x, mask, never: float):
+    """Position of each card's first masked sample (B,) [-], ``never`` where none is."""
+    return np.where(mask.any(axis=1), x[np.arange(x.shape[0]), np.argmax(mask, axis=1)], never)
+
+
 def pickup_position(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     """Share of the stroke the polished rod has risen when the load first passes half its range
     [-]: about Fo / (2 S kr) on a static card."""
     x, y = _normalised(position, load)
-    above = upstroke_mask(x) & (y > 0.5)
-    return np.where(above.any(axis=1), x[np.arange(x.shape[0]), np.argmax(above, axis=1)], 1.0)
+    return _first_position(x, upstroke_mask(x) & (y > 0.5), never=1.0)
 
 
 UNLOADING = (0.8, 0.2)  # shares of the load range between which the downstroke's unloading is read
@@ -98,22 +102,14 @@ UNLOADING = (0.8, 0.2)  # shares of the load range between which the downstroke'
 
 def unloading_span(position: np.ndarray, load: np.ndarray) -> np.ndarray:
     """Where the downstroke's unloading starts and ends, as shares of the stroke travelled down
-    from the top [-] (B, 2): the first sample at which the normalised load falls below
-    ``UNLOADING[0]`` and below ``UNLOADING[1]``. Near 0 and a few hundredths on a normal card; a fluid pound
-    holds its load until the plunger meets the liquid and then drops it over a short span, gas
-    influence starts at once and spreads the drop as the gas compresses (its end is about
-    1 - fillage either way)."""
+    from the top [-] (B, 2): the first downstroke sample at which the normalised load falls
+    below ``UNLOADING[0]`` and below ``UNLOADING[1]`` (1 where it never does). Near 0 and a few
+    hundredths on a normal card; a fluid pound holds its load until the plunger meets the liquid
+    and then drops it over a short span, gas influence starts at once and spreads the drop as the
+    gas compresses (its end is about 1 - fillage either way)."""
     x, y = _normalised(position, load)
-    n = x.shape[1]
-    top = np.argmax(x, axis=1)
-    down = np.arange(n)[None, :] >= top[:, None]
-    rows = np.arange(x.shape[0])
-    ends = []
-    for level in UNLOADING:
-        below = down & (y < level)
-        first = np.where(below.any(axis=1), np.argmax(below, axis=1), n - 1)
-        ends.append(1.0 - x[rows, first])
-    return np.stack(ends, axis=1)
+    down = ~upstroke_mask(x)
+    return np.stack([1.0 - _first_position(x, down & (y < level), never=0.0) for level in UNLOADING], axis=1)
 
 
 def motion_distortion(position: np.ndarray) -> np.ndarray:
