@@ -29,7 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .cards import interp_rows, relative_normalise, step_length, unit_normalise
+from .cards import interp_rows, relative_normalise, step_length, unit_normalise, upstroke_mask
 
 FEATURE_VERSION = "4"  # 2: roughness above 45 harmonics as well; 3: the load ratio in ``shape``; 4: the
 # simulator the features are learnt from slips, loses pressure at its valves and pounds at the intake
@@ -251,9 +251,8 @@ def roughness(y: np.ndarray, cutoffs: tuple[int, ...] = ROUGHNESS_HARMONICS) -> 
 def branch_profile(x: np.ndarray, y: np.ndarray, bins: int = 8) -> np.ndarray:
     """Mean normalised load in ``bins`` position bins of the upstroke and of the downstroke: the
     card's outline at low resolution, which keeps where a feature happens (top or bottom)."""
-    rows, n = x.shape
-    top = np.argmax(x, axis=1)
-    down = (np.arange(n)[None, :] > top[:, None]).astype(int)
+    rows = x.shape[0]
+    down = (~upstroke_mask(x)).astype(int)
     # np.minimum/np.maximum rather than np.clip, whose wrappers cost more than the clipping
     position_bin = np.minimum(np.maximum((x * bins).astype(int), 0), bins - 1)
     cell = (position_bin + bins * down + 2 * bins * np.arange(rows)[:, None]).ravel()
