@@ -7,7 +7,10 @@ cards only.
 
 Besides the scores, the shape statistics of the development cards and of freshly simulated
 fleet cards (another seed than the fleet model's training set), side by side: the calibration
-of the simulated population against the field, never against its labels.
+of the simulated population against the field, never against its labels; and for each of the
+operators' labels the energy distance, in the fleet model's features, from its cards to each
+simulated condition's (``label_distances``: its own condition's and the nearest three), how far
+the fault shapes as we simulate them are from the field's, with no classifier in between.
 
 Scoring (issue 12): the 10 labels that map onto our conditions; DOUBLE_VALVE_LEAKAGE is right
 when answered as either valve leak; an ``uncertain`` answer counts as wrong in ``accuracy`` and
@@ -17,7 +20,7 @@ fluid pound as one answer for GAS_EFFECTIVE and LIQUID_NOT_ENOUGH; ``ece`` is th
 calibration error of the top answer's probability on the scored cards (10 equal-width bins;
 :func:`rodpump.confidence.expected_calibration_error`).
 
-    .venv/bin/python bench/field.py [--no-well] [--simulated-wells 16] [--figure docs/field_vs_simulated.png]
+    .venv/bin/python bench/field.py [--no-well] [--simulated-wells 32] [--figure docs/field_vs_simulated.png]
 
 Prints one JSON object as its last line.
 """
@@ -40,11 +43,12 @@ sys.path.insert(0, str(ROOT / "bench"))
 from _stack import stack  # noqa: E402
 
 from cli.progress import ProgressBar  # noqa: E402
-from rodpump.card_statistics import shape_statistics  # noqa: E402
+from rodpump.card_statistics import energy_distance, shape_statistics  # noqa: E402
 from rodpump.conditions import CONDITION_IDS, INCOMPLETE_FILLAGE  # noqa: E402
 from rodpump.confidence import expected_calibration_error  # noqa: E402
 from rodpump.cards import measured_cards, prepare_cards  # noqa: E402
-from rodpump.dataset import fleet_card_set  # noqa: E402
+from rodpump.dataset import CardSet, fleet_card_set  # noqa: E402
+from rodpump.features import card_features  # noqa: E402
 
 FIELD = ROOT / "data" / "field"
 LEAKS = ("standing_valve_leak", "traveling_valve_leak")
@@ -120,10 +124,37 @@ def prepared_field_cards(cards: list[dict]) -> tuple[np.ndarray, np.ndarray]:
     return prepare_cards(checked, 200)
 
 
+def label_distances(cards: list[dict], field_position: np.ndarray, field_load: np.ndarray, simulated: CardSet,
+                    nearest: int = 3) -> dict:
+    """For each of the operators' labels, how far its development cards lie from each condition's
+    simulated cards in the fleet model's features (``shape``, each standardised over the
+    simulated cards, as a model's scaler does): the energy distance
+    (:func:`rodpump.card_statistics.energy_distance`) to its own condition's cards, where it has
+    one, and the ``nearest`` conditions'. A view of the fault shapes that no classifier stands
+    between: a label whose cards lie nearer another condition than their own is drawn otherwise
+    by the simulator than by the field."""
+    simulated_features = card_features("shape", simulated.position, simulated.load)
+    mean, spread = simulated_features.mean(axis=0), simulated_features.std(axis=0)
+    spread = np.where(spread > 0, spread, 1.0)
+    standardised = (simulated_features - mean) / spread
+    field_features = (card_features("shape", field_position, field_load) - mean) / spread
+    labels = np.array([c["label"] for c in cards])
+    out = {}
+    for label in sorted(set(labels)):
+        own = next(c["condition"] for c in cards if c["label"] == label)
+        rows = field_features[labels == label]
+        distance = {c: round(energy_distance(rows, standardised[simulated.condition == c]), 3)
+                    for c in CONDITION_IDS}
+        out[label] = {"own": None if own is None else [own, distance[own]],
+                      "nearest": sorted(distance.items(), key=lambda kv: kv[1])[:nearest]}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--no-well", action="store_true", help="leave out well 6679658 (training takes minutes)")
-    parser.add_argument("--simulated-wells", type=int, default=16, help="random fleet wells for the shape statistics")
+    parser.add_argument("--simulated-wells", type=int, default=32,
+                        help="random fleet wells for the shape statistics and the label distances")
     parser.add_argument("--figure", default=None, help="write the field-against-simulated envelopes to this PNG")
     args = parser.parse_args()
     started = time.perf_counter()
@@ -148,6 +179,7 @@ def main() -> None:
         "simulated_normal": shape_statistics(simulated.position[simulated.condition == "normal"],
                                              simulated.load[simulated.condition == "normal"]),
     }
+    report["label_distances"] = label_distances(cards, field_position, field_load, simulated)
     if args.figure:
         from rodpump.plots import condition_envelopes_png  # noqa: PLC0415
 

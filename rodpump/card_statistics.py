@@ -143,3 +143,21 @@ def shape_statistics(position: np.ndarray, load: np.ndarray, percentiles=(10, 50
     out = {name: np.percentile(f(position, load), percentiles).round(4).tolist() for name, f in STATISTICS.items()}
     out["ripple_spectrum"] = np.median(ripple_spectrum(load), axis=0).round(5).tolist()
     return out
+
+
+def energy_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Energy distance between two sets of cards described by feature vectors ``a`` (n, k) and
+    ``b`` (m, k) [the features' unit]: 2 E|A - B| - E|A - A'| - E|B - B'|, with the Euclidean
+    norm and the means over all pairs (V-statistics, so it is never negative). It is nil only
+    where the two sets are alike as distributions, in their spread and shape as well as their
+    means (Székely and Rizzo 2013, "Energy statistics: a class of statistics based on
+    distances", J. Statist. Plann. Inference 143(8), 1249-1272; the form without the square root
+    that scipy.stats.energy_distance takes). Here: how far a label's field cards lie from a
+    condition's simulated ones in the features a model reads (``bench/field.py``'s
+    ``label_distances``)."""
+    a, b = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
+
+    def mean_distance(u, v):
+        return float(np.mean(np.linalg.norm(u[:, None, :] - v[None, :, :], axis=-1)))
+
+    return 2 * mean_distance(a, b) - mean_distance(a, a) - mean_distance(b, b)

@@ -7,6 +7,7 @@ from rodpump import kinematics
 
 from rodpump.card_statistics import (
     corner_sharpness,
+    energy_distance,
     fullness,
     load_line_tilt,
     motion_distortion,
@@ -99,3 +100,16 @@ def test_shape_statistics_summarises_a_set():
     stats = shape_statistics(np.repeat(position, 3, axis=0), np.repeat(load, 3, axis=0))
     assert set(stats) >= {"upstroke_load_swing", "fullness", "ripple", "corner_sharpness", "ripple_spectrum"}
     assert len(stats["fullness"]) == 3
+
+
+def test_energy_distance_is_nil_between_alike_sets_and_grows_with_their_difference():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(200, 3))
+    assert energy_distance(a, a) == pytest.approx(0.0, abs=1e-12)
+    alike, shifted, wider = rng.normal(size=(200, 3)), rng.normal(1.0, 1.0, (200, 3)), rng.normal(0.0, 3.0, (200, 3))
+    assert energy_distance(a, shifted) == pytest.approx(energy_distance(shifted, a))
+    # a set drawn from the same distribution is near; one moved by a standard deviation, or spread
+    # three times as wide about the same mean (which a comparison of means misses), is not
+    assert 0.0 <= energy_distance(a, alike) < 0.1
+    assert energy_distance(a, shifted) > 5 * energy_distance(a, alike)
+    assert energy_distance(a, wider) > 5 * energy_distance(a, alike)
