@@ -124,6 +124,14 @@ def prepared_field_cards(cards: list[dict]) -> tuple[np.ndarray, np.ndarray]:
     return prepare_cards(checked, 200)
 
 
+def standardised_over(reference: np.ndarray, *others: np.ndarray) -> list[np.ndarray]:
+    """Feature matrices ``reference`` and ``others``, each feature standardised by its mean and
+    spread over ``reference`` (the simulated cards, as a model's scaler does)."""
+    mean, spread = reference.mean(axis=0), reference.std(axis=0)
+    spread = np.where(spread > 0, spread, 1.0)
+    return [(features - mean) / spread for features in (reference, *others)]
+
+
 def label_distances(cards: list[dict], field_position: np.ndarray, field_load: np.ndarray, simulated: CardSet,
                     nearest: int = 3) -> dict:
     """For each of the operators' labels, how far its development cards lie from each condition's
@@ -133,11 +141,8 @@ def label_distances(cards: list[dict], field_position: np.ndarray, field_load: n
     one, and the ``nearest`` conditions'. A view of the fault shapes that no classifier stands
     between: a label whose cards lie nearer another condition than their own is drawn otherwise
     by the simulator than by the field."""
-    simulated_features = card_features("shape", simulated.position, simulated.load)
-    mean, spread = simulated_features.mean(axis=0), simulated_features.std(axis=0)
-    spread = np.where(spread > 0, spread, 1.0)
-    standardised = (simulated_features - mean) / spread
-    field_features = (card_features("shape", field_position, field_load) - mean) / spread
+    standardised, field_features = standardised_over(card_features("shape", simulated.position, simulated.load),
+                                                     card_features("shape", field_position, field_load))
     labels = np.array([c["label"] for c in cards])
     out = {}
     for label in sorted(set(labels)):

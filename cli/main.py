@@ -136,7 +136,7 @@ def cmd_api(args: argparse.Namespace) -> int:
 
 def cmd_train_fleet(args: argparse.Namespace) -> int:
     from modelstore import FLEET, FLEET_LOADS, ModelStore
-    from rodpump.conditions import FIELD_PREVALENCE
+    from rodpump.conditions import FIELD_PREVALENCE, FLEET_FAULT_RANGES
     from rodpump.dataset import FLEET_CALIBRATION_MEASUREMENT_ERROR, fleet_card_set, wells_card_set
     from service.settings import get_settings
     from worker.training import train_and_store
@@ -172,7 +172,8 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
             progress=lambda stage, f, i=i: bar(stage, 0.6 + 0.4 * (i + f) / len(chosen)),
             extra_meta={"fleet": {"wells": args.wells, "per_condition": args.per_condition, "seed": args.seed,
                                   "calibration_wells": [p.stem for p in calibration_wells],
-                                  "calibration_per_condition": CALIBRATION_PER_CONDITION if calibration_wells else 0},
+                                  "calibration_per_condition": CALIBRATION_PER_CONDITION if calibration_wells else 0,
+                                  "fault_ranges": FLEET_FAULT_RANGES},
                         "condition_prior": FIELD_PREVALENCE},
         )
         print(f"fleet model {name}/{result['version']}: {result['classifier']} on {result['feature_set']}, "

@@ -57,12 +57,15 @@ Ranges are also narrowed where the physics makes two conditions one at the surfa
 losing all the lift is a travelling-valve failure to the polished rod (both carry no fluid
 load), so the share of lift lost stays at 0.5 -> 0.75 (15 % to 60 % of Fo with the hole depth), and a
 rod parts no deeper than 85 % of the string (deeper, the bar is a travelling-valve failure's).
+
+The fleet model, which diagnoses cards of wells it knows nothing of, draws three of these
+conditions at the severities the field's cards show (:data:`FLEET_FAULT_RANGES`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -104,6 +107,34 @@ CONDITIONS: tuple[Condition, ...] = (
 
 CONDITION_IDS: tuple[str, ...] = tuple(c.id for c in CONDITIONS)
 BY_ID: dict[str, Condition] = {c.id: c for c in CONDITIONS}
+
+#: The fleet model's fault severities where they are not :data:`CONDITIONS`' (issue 12): each
+#: set against the development field's cards of the operators' label by the energy distance
+#: (:func:`rodpump.card_statistics.energy_distance`) in the fleet model's ``shape`` features
+#: between those cards and the condition's simulated ones, over a grid of its fault parameter on
+#: random fleet wells (``bench/fault_ranges.py``, 96 wells; docs/field.md, seventeenth session).
+#: The field's cards calibrate the mechanism's severity; no classifier is fitted to their labels.
+#: Distances at the table's range, then at the fleet's:
+#: - gas influence of 0.4 to 0.7 of the intake's volume (3.37, 2.01; nearest of all 0.6-0.7,
+#:   1.77, too narrow to leave the model milder gas): the field's gas cards unload at once and
+#:   over much of the stroke, nearer our gas lock's cards than our gas influence's;
+#: - a liquid supply of 0.95 to 0.2 of the displacement, wider both ways (2.24, 2.02);
+#: - bottom bumps of 4 to 24 cm (2.89, 1.84): the field's keep most of their load near the bottom.
+#: Kept: travelling-valve leaks and top bumps (their table's ranges within 0.1 of the nearest);
+#: standing-valve leaks, though the field's lie nearer leaks of 4 to 12 times the displacement
+#: (2.66, 1.97), bands that carry part of the fluid load down: such a leak's card is a failed
+#: valve's, and with them the fleet answered a failed standing valve as a leak, and the field's
+#: leaks no more often as leaks (docs/field.md);
+#: parted rods, tubing leaks and heavy oil, whose field cards lie as near a normal card as any
+#: range of their grids draws them (a tubing leak that loses a third of the lift is a normal
+#: card's shape; no viscosity draws the field's heavy-oil cards). A well's own model keeps the
+#: table's ranges: it is trained near its registered operating point and judged on the seed's
+#: severities (bench/accuracy.py).
+FLEET_FAULT_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "gas_influence": {"gas_fraction": (0.4, 0.7)},
+    "insufficient_liquid": {"liquid_supply": (0.95, 0.2)},
+    "bottom_pump_bump": {"bottom_overtravel": (0.04, 0.24)},
+}
 
 #: How common each condition is among the cards of a producing field, relative to the others: the
 #: prior of the fleet model's answers (rodpump.confidence.prior_adjusted), whose training sets
@@ -229,11 +260,14 @@ def fault_parameters(
     condition_ids: Sequence[str],
     severity: np.ndarray | float | None = None,
     rng: np.random.Generator | None = None,
+    ranges: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
 ) -> FaultParameters:
     """Fault parameters for one card per entry of ``condition_ids``.
 
     ``severity`` in [0, 1] interpolates each range from mild to severe; None draws it uniformly
-    from ``rng``. Sand impulses take their seed from ``rng``.
+    from ``rng``. Sand impulses take their seed from ``rng``. ``ranges`` replaces, by condition
+    id, the (mild, severe) range of the fault parameters it names (:data:`FLEET_FAULT_RANGES`);
+    the others keep their condition's.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
     n = len(condition_ids)
@@ -244,9 +278,13 @@ def fault_parameters(
         raise ValueError("severity: must lie in [0, 1]")
     values = {name: np.full(n, default, dtype=float) for name, default in FAULT_DEFAULTS.items()}
     values["sand_seed"] = rng.integers(0, 2**31 - 1, n).astype(float)
+    for cid, replaced in (ranges or {}).items():
+        if not set(replaced) <= set(condition(cid).ranges):
+            raise ValueError(f"ranges: {cid!r} sets {', '.join(condition(cid).ranges) or 'no fault parameter'}, "
+                             f"not {', '.join(sorted(set(replaced) - set(condition(cid).ranges)))}")
     for i, cid in enumerate(condition_ids):
         c = condition(cid)
-        for name, (mild, severe) in c.ranges.items():
+        for name, (mild, severe) in (c.ranges | dict((ranges or {}).get(cid, {}))).items():
             values[name][i] = mild + (severe - mild) * severity[i]
         for name, value in c.fixed.items():
             values[name][i] = value

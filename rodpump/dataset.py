@@ -9,12 +9,12 @@ benchmark 1.5 x).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
 from .cards import MeasuredCards, prepare_cards
-from .conditions import CONDITION_IDS, fault_parameters
+from .conditions import CONDITION_IDS, FLEET_FAULT_RANGES, FaultParameters, fault_parameters
 from .solver import Perturbation, simulate
 from .wells import FLUID_DEFAULTS, StringAndPump, Well, string_and_pump
 
@@ -258,14 +258,33 @@ def simulated_card_set(
     conditions: Sequence[str] = CONDITION_IDS,
     error: dict[str, float] | None = MEASUREMENT_ERROR,
     on_progress: Callable[[float], None] | None = None,
+    fault_ranges: Mapping[str, Mapping[str, tuple[float, float]]] | None = None,
 ) -> CardSet:
     """``per_condition`` cards of each condition near the well's operating point: severities
-    uniform over each condition's range, each card with its own perturbation, then measured and
-    prepared as a field card would be."""
+    uniform over each condition's range (or ``fault_ranges``' where it names one:
+    :data:`rodpump.conditions.FLEET_FAULT_RANGES`), each card with its own perturbation, then
+    measured and prepared as a field card would be."""
     rng = np.random.default_rng(seed)
     ids = [c for c in conditions for _ in range(per_condition)]
     severity = rng.uniform(0.0, 1.0, len(ids))
-    faults = fault_parameters(ids, severity, rng)
+    faults = fault_parameters(ids, severity, rng, ranges=fault_ranges)
+    return faulted_card_set(well, ids, severity, faults, rng, spread, error, on_progress)
+
+
+def faulted_card_set(
+    well: Well,
+    condition_ids: Sequence[str],
+    severity: np.ndarray,
+    faults: FaultParameters,
+    rng: np.random.Generator,
+    spread: float = 1.0,
+    error: dict[str, float] | None = MEASUREMENT_ERROR,
+    on_progress: Callable[[float], None] | None = None,
+) -> CardSet:
+    """The cards of ``faults`` (one per entry of ``condition_ids``, at ``severity`` [0-1]) on the
+    well, each with its own perturbation of the operating point and stuffing-box friction, then
+    measured as ``error`` says (None: as simulated) and prepared as a field card would be."""
+    ids = list(condition_ids)
     result = simulate(well, faults, perturbation(len(ids), rng, spread), points=400,
                       on_stroke=(lambda done, most: on_progress(done / most)) if on_progress else None)
     load = result.load + stuffing_box_friction(result.position, rng.uniform(*STUFFING_BOX_FRICTION, len(ids)))
@@ -280,7 +299,7 @@ def simulated_card_set(
         position=prepared_position,
         load=prepared_load,
         condition=np.array(ids),
-        severity=severity,
+        severity=np.asarray(severity, dtype=float),
         liquid_rate=result.liquid_rate,
         fillage=result.fillage,
         rod_weight=np.full(len(ids), rod_weight),
@@ -397,14 +416,15 @@ def random_well(rng: np.random.Generator) -> Well:
 
 def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.0,
                    on_progress: Callable[[float], None] | None = None) -> CardSet:
-    """Cards of ``wells`` random wells, ``per_condition`` of each condition per well, measured as
+    """Cards of ``wells`` random wells, ``per_condition`` of each condition per well, at the
+    fleet's fault severities (:data:`rodpump.conditions.FLEET_FAULT_RANGES`), measured as
     :data:`FLEET_MEASUREMENT_ERROR` says."""
     rng = np.random.default_rng(seed)
     parts = []
     for i in range(wells):
         well = random_well(rng)
         parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread,
-                                        error=FLEET_MEASUREMENT_ERROR))
+                                        error=FLEET_MEASUREMENT_ERROR, fault_ranges=FLEET_FAULT_RANGES))
         if on_progress:
             on_progress((i + 1) / wells)
     return concatenated(parts)
@@ -412,14 +432,18 @@ def fleet_card_set(wells: int, per_condition: int, seed: int, spread: float = 1.
 
 def wells_card_set(wells: Sequence[Well], per_condition: int, seed: int, spread: float = 1.5,
                    error: dict = FLEET_MEASUREMENT_ERROR,
-                   on_progress: Callable[[float], None] | None = None) -> CardSet:
-    """Cards of the given ``wells``, ``per_condition`` of each condition per well, measured as
-    ``error`` says: the held-out cards of wells a model was not trained on (the fleet model's
-    calibration, :func:`rodpump.confidence.fit_confidence`'s ``shifted``)."""
+                   on_progress: Callable[[float], None] | None = None,
+                   fault_ranges: Mapping[str, Mapping[str, tuple[float, float]]] | None = FLEET_FAULT_RANGES,
+                   ) -> CardSet:
+    """Cards of the given ``wells``, ``per_condition`` of each condition per well, at the
+    fleet's fault severities unless ``fault_ranges`` says otherwise, measured as ``error`` says:
+    the held-out cards of wells a model was not trained on (the fleet model's calibration,
+    :func:`rodpump.confidence.fit_confidence`'s ``shifted``)."""
     rng = np.random.default_rng(seed)
     parts = []
     for i, well in enumerate(wells):
-        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread, error=error))
+        parts.append(simulated_card_set(well, per_condition, int(rng.integers(0, 2**31 - 1)), spread, error=error,
+                                        fault_ranges=fault_ranges))
         if on_progress:
             on_progress((i + 1) / len(wells))
     return concatenated(parts)

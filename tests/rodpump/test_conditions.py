@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rodpump.cards import card_area, high_frequency_content, upstroke_mask
-from rodpump.conditions import CONDITION_IDS, CONDITIONS, fault_parameters, severity_for
+from rodpump.conditions import CONDITION_IDS, CONDITIONS, FLEET_FAULT_RANGES, fault_parameters, severity_for
 from rodpump.solver import POUNDING_SUBMERGENCE, VAPOUR_PRESSURE, simulate
 from tests.conftest import load_example
 
@@ -284,6 +284,29 @@ def test_severity_for_inverts_the_range():
         severity_for("standing_valve_leak", 10.0)
     with pytest.raises(ValueError, match="fault parameters"):
         severity_for("tubing_leak", 0.5)
+
+
+def test_ranges_replace_a_conditions_range_of_the_parameters_they_name():
+    ids = ["standing_valve_leak", "tubing_leak", "normal"]
+    table = fault_parameters(ids, 0.5)
+    fleet = fault_parameters(ids, 0.5, ranges={"standing_valve_leak": {"sv_leak": (4.0, 12.0)},
+                                               "tubing_leak": {"tubing_leak_share": (0.1, 0.3)}})
+    assert table.sv_leak[0] == pytest.approx(2.25) and fleet.sv_leak[0] == pytest.approx(8.0)
+    # the parameter a range leaves out keeps its condition's; other conditions are untouched
+    assert fleet.tubing_leak_share[1] == pytest.approx(0.2)
+    assert fleet.tubing_leak_depth[1] == pytest.approx(table.tubing_leak_depth[1])
+    assert fleet.sv_leak[2] == table.sv_leak[2] == 0.0
+    with pytest.raises(ValueError, match="'normal' sets no fault parameter, not sv_leak"):
+        fault_parameters(ids, 0.5, ranges={"normal": {"sv_leak": (1.0, 2.0)}})
+
+
+def test_the_fleets_ranges_name_only_what_their_conditions_set():
+    for cid, ranges in FLEET_FAULT_RANGES.items():
+        table = next(c for c in CONDITIONS if c.id == cid).ranges
+        assert set(ranges) <= set(table)
+        for name, (mild, severe) in ranges.items():
+            values = getattr(fault_parameters([cid] * 2, np.array([0.0, 1.0]), ranges=FLEET_FAULT_RANGES), name)
+            assert values == pytest.approx([mild, severe])
 
 
 def test_a_pump_that_leaks_back_more_than_it_lifts_produces_nothing():

@@ -426,8 +426,10 @@ def test_models_of_one_feature_set_with_and_without_static_loads(tmp_path):
                        fleet.session)
     r = simulate_conditions(load_example("seed_well_01"), ["normal", "rod_parting", "gas_lock"], 0.6, points=200)
     cards = _Cards(r.position, r.load)
-    alone = [classify([fleet], _Cards(r.position[k:k + 1], r.load[k:k + 1]))[0] for k in range(3)]
     for models in ([well, fleet, well], [fleet, well, fleet]):
+        # the same graph, but a well model answers no group of alike conditions as one
+        # (LoadedModel.alike): each card is compared with its own model's answer to it alone
+        alone = [classify([model], _Cards(r.position[k:k + 1], r.load[k:k + 1]))[0] for k, model in enumerate(models)]
         assert classify(models, cards) == alone
 
 
