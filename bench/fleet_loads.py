@@ -6,8 +6,10 @@ the pumped-off fluid load; issue 12's "partial well data" for rod parting and tu
 A figure on simulated cards, named so. Its test cards are not drawn as the fleet's training
 cards were: wells of the fleet's population from another seed, their liquid redrawn beyond the
 population's densities (800 to 1,150 kg/m3; the description sent gives none, so the service
-takes the default 1,000), each card's operating point perturbed 1.5 times as widely, measured
-as the fleet's measurement model says. Unconverged simulations are dropped and counted.
+takes the default 1,000), each card's operating point perturbed 1.5 times as widely, its fault at
+the severities of the condition table (rodpump.conditions.CONDITIONS), not the fleet's own
+(FLEET_FAULT_RANGES: gas, pounds and bottom bumps as the field's), measured as the fleet's
+measurement model says. Unconverged simulations are dropped and counted.
 
 Scoring: an answer is right when it names the simulated condition (``uncertain`` is wrong);
 ``load_level_recall`` is the mean recall of the four conditions a shape alone cannot place
