@@ -12,6 +12,7 @@ bottom dead centre) ``position`` [m] and ``load`` [N] of shape (B, n) and return
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from .cards import card_area, unit_normalise, upstroke_mask
 from .features import load_ratio, roughness
@@ -157,7 +158,7 @@ def energy_distance(a: np.ndarray, b: np.ndarray) -> float:
     ``label_distances``)."""
     a, b = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
 
-    def mean_distance(u, v):
-        return float(np.mean(np.linalg.norm(u[:, None, :] - v[None, :, :], axis=-1)))
+    def mean_distance(u, v):  # the pairs' distances (n, m), not their (n, m, k) differences
+        return float(cdist(u, v).mean())
 
     return 2 * mean_distance(a, b) - mean_distance(a, a) - mean_distance(b, b)

@@ -278,13 +278,15 @@ def fault_parameters(
         raise ValueError("severity: must lie in [0, 1]")
     values = {name: np.full(n, default, dtype=float) for name, default in FAULT_DEFAULTS.items()}
     values["sand_seed"] = rng.integers(0, 2**31 - 1, n).astype(float)
-    for cid, replaced in (ranges or {}).items():
-        if not set(replaced) <= set(condition(cid).ranges):
+    ranges = dict(ranges or {})
+    for cid, replaced in ranges.items():
+        unknown = set(replaced) - set(condition(cid).ranges)
+        if unknown:
             raise ValueError(f"ranges: {cid!r} sets {', '.join(condition(cid).ranges) or 'no fault parameter'}, "
-                             f"not {', '.join(sorted(set(replaced) - set(condition(cid).ranges)))}")
+                             f"not {', '.join(sorted(unknown))}")
     for i, cid in enumerate(condition_ids):
         c = condition(cid)
-        for name, (mild, severe) in (c.ranges | dict((ranges or {}).get(cid, {}))).items():
+        for name, (mild, severe) in (c.ranges | dict(ranges.get(cid, {}))).items():
             values[name][i] = mild + (severe - mild) * severity[i]
         for name, value in c.fixed.items():
             values[name][i] = value
