@@ -17,11 +17,12 @@ from cli.serve import Stack, free_port  # noqa: E402
 
 @contextmanager
 def running_stack(workers: int = 0, api_cpu: int | None = None, model_dir: Path | None = None,
-                  api_keys: str | None = None):
+                  api_keys: str | None = None, fleet_model_dir: Path | None = None):
     """Yield the started :class:`cli.serve.Stack` (its ``url``, and its children's ``env`` with
     the ``REDIS_URL`` it chose). ``api_cpu`` pins the API process to one core; ``model_dir``: the
     model store (default: a temporary one); ``api_keys``: the API's ``API_KEYS``
-    (``key:role,...``; default none: an open API)."""
+    (``key:role,...``; default none: an open API); ``fleet_model_dir``: the fleet models' store
+    (default: the settings', the shipped models/)."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         served = Stack("127.0.0.1", free_port(), workers, tmp / "var", api_cpu=api_cpu)
@@ -30,6 +31,8 @@ def running_stack(workers: int = 0, api_cpu: int | None = None, model_dir: Path 
         served.env["MODEL_DIR"] = str(model_dir or tmp / "models")
         if api_keys:
             served.env["API_KEYS"] = api_keys
+        if fleet_model_dir:
+            served.env["FLEET_MODEL_DIR"] = str(fleet_model_dir)
         try:
             served.start()
             yield served
@@ -38,9 +41,10 @@ def running_stack(workers: int = 0, api_cpu: int | None = None, model_dir: Path 
 
 
 @contextmanager
-def stack(workers: int = 0, api_cpu: int | None = None, model_dir: Path | None = None, api_keys: str | None = None):
+def stack(workers: int = 0, api_cpu: int | None = None, model_dir: Path | None = None, api_keys: str | None = None,
+          fleet_model_dir: Path | None = None):
     """Yield the API's base URL of :func:`running_stack`."""
-    with running_stack(workers, api_cpu, model_dir, api_keys) as served:
+    with running_stack(workers, api_cpu, model_dir, api_keys, fleet_model_dir) as served:
         yield served.url
 
 
