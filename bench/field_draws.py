@@ -27,7 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -90,7 +90,10 @@ def main() -> None:
         stores = {seed: out / f"seed-{seed}" for seed in args.seeds}
         bar("training", 0.0)
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            list(pool.map(lambda seed: train_draw(seed, stores[seed]), args.seeds))
+            training = {pool.submit(train_draw, seed, store): seed for seed, store in stores.items()}
+            for k, done in enumerate(as_completed(training)):
+                done.result()
+                bar(f"trained seed {training[done]}", 0.8 * (k + 1) / len(training))
         train_seconds = time.perf_counter() - started
         report: dict = {"figure": "field figures over the fleet model's training draws", "cards": None}
         draws = {}
