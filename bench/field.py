@@ -20,7 +20,7 @@ fluid pound as one answer for GAS_EFFECTIVE and LIQUID_NOT_ENOUGH; ``ece`` is th
 calibration error of the top answer's probability on the scored cards (10 equal-width bins;
 :func:`rodpump.confidence.expected_calibration_error`).
 
-    .venv/bin/python bench/field.py [--no-well] [--simulated-wells 32] [--figure docs/field_vs_simulated.png]
+    .venv/bin/python bench/field.py [--no-well] [--simulated-wells 256] [--figure docs/field_vs_simulated.png]
 
 Prints one JSON object as its last line.
 """
@@ -158,7 +158,9 @@ def label_distances(cards: list[dict], field_position: np.ndarray, field_load: n
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--no-well", action="store_true", help="leave out well 6679658 (training takes minutes)")
-    parser.add_argument("--simulated-wells", type=int, default=32,
+    # one card of each condition per well: on 32 wells a normal card's median pick-up moved from
+    # 0.014 to 0.025 of the stroke between draws of the same code, as far as the changes it judged
+    parser.add_argument("--simulated-wells", type=int, default=256,
                         help="random fleet wells for the shape statistics and the label distances")
     parser.add_argument("--figure", default=None, help="write the field-against-simulated envelopes to this PNG")
     args = parser.parse_args()
