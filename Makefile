@@ -55,6 +55,7 @@ bench: $(VENV)/.installed
 	$(PY) bench/diagnose.py
 	$(PY) bench/inversion.py
 	$(PY) bench/field.py
+	$(PY) bench/field_draws.py
 	$(PY) bench/fleet_loads.py
 	$(PY) bench/fleet_scale.py
 
