@@ -13,10 +13,11 @@ draws of the same code have differed by 5 points of accuracy and 17 of the filla
 
 Three draws take about 8 minutes on two cores (the training is most of it).
 
-    .venv/bin/python bench/field_draws.py [--seeds 0 1 2] [--jobs 2] [--out DIR]
+    .venv/bin/python bench/field_draws.py [--seeds 0 1 2] [--jobs 2] [--out DIR] [--wells N] [--per-condition N]
 
-``--out`` keeps the draws' stores (DIR/seed-S), for instance to ship one. Prints one JSON object
-as its last line.
+``--out`` keeps the draws' stores (DIR/seed-S), for instance to ship one; ``--wells`` and
+``--per-condition`` size each draw's training set as train-fleet's options do (None in the report:
+train-fleet's defaults). Prints one JSON object as its last line.
 """
 
 from __future__ import annotations
@@ -45,13 +46,16 @@ FIGURES = ("accuracy", "fillage_family_recall", "top_candidate_accuracy", "uncer
            "accuracy_when_certain", "ece", "macro_recall")
 
 
-def train_draw(seed: int, store: Path) -> None:
-    """The fleet model of cards alone rebuilt with ``seed`` into ``store``, by the CLI."""
+def train_draw(seed: int, store: Path, wells: int | None = None, per_condition: int | None = None) -> None:
+    """The fleet model of cards alone rebuilt with ``seed`` into ``store``, by the CLI, on
+    ``wells`` random wells of ``per_condition`` cards a condition (None: train-fleet's defaults)."""
     log = store.with_suffix(".log")
     store.parent.mkdir(parents=True, exist_ok=True)
+    sizes = ([] if wells is None else ["--wells", str(wells)]) + \
+        ([] if per_condition is None else ["--per-condition", str(per_condition)])
     with log.open("w") as out:
         done = subprocess.run([sys.executable, "-m", "cli.main", "train-fleet", "--model", "shape",
-                               "--seed", str(seed), "--out", str(store)],
+                               "--seed", str(seed), "--out", str(store), *sizes],
                               cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
     if done.returncode:
         raise RuntimeError(f"train-fleet --seed {seed} failed; its output is in {log}:\n"
@@ -81,6 +85,9 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds, one draw each")
     parser.add_argument("--jobs", type=int, default=2, help="draws trained at once")
     parser.add_argument("--out", default=None, help="keep the draws' model stores here (DIR/seed-S)")
+    parser.add_argument("--wells", type=int, default=None, help="random wells per draw (default: train-fleet's)")
+    parser.add_argument("--per-condition", type=int, default=None,
+                        help="cards per condition per well (default: train-fleet's)")
     args = parser.parse_args()
     started = time.perf_counter()
     bar = ProgressBar("field-draws")
@@ -90,12 +97,14 @@ def main() -> None:
         stores = {seed: out / f"seed-{seed}" for seed in args.seeds}
         bar("training", 0.0)
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            training = {pool.submit(train_draw, seed, store): seed for seed, store in stores.items()}
+            training = {pool.submit(train_draw, seed, store, args.wells, args.per_condition): seed
+                        for seed, store in stores.items()}
             for k, done in enumerate(as_completed(training)):
                 done.result()
                 bar(f"trained seed {training[done]}", 0.8 * (k + 1) / len(training))
         train_seconds = time.perf_counter() - started
-        report: dict = {"figure": "field figures over the fleet model's training draws", "cards": None}
+        report: dict = {"figure": "field figures over the fleet model's training draws", "cards": None,
+                        "training_set": {"wells": args.wells, "per_condition": args.per_condition}}
         draws = {}
         for k, (seed, store) in enumerate(stores.items()):
             bar(f"scoring seed {seed}", 0.8 + 0.2 * k / (len(stores) + 1))
