@@ -142,15 +142,18 @@ def _groups(keys: list) -> dict:
 class Answer(NamedTuple):
     """A card's answer by its model: the condition id (or ``uncertain``), the calibrated
     probabilities of all classes, the likeliest few [{condition, probability}], the card's
-    out-of-distribution score (None for a model without one) and its likeliest answer
+    out-of-distribution score (None for a model without one), its likeliest answer
     (:func:`rodpump.confidence.answered`, a group of alike conditions counting as one), which is
-    its condition unless it abstains: what its production inversion fits."""
+    its condition unless it abstains: what its production inversion fits; and ``one_of``, where
+    the condition answers for a group of alike conditions (LoadedModel.alike) that the card alone
+    does not tell apart, that group's condition ids (else none)."""
 
     condition: str
     probabilities: dict
     candidates: list
     ood_score: float | None
     likeliest: str
+    one_of: list
 
 
 def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, ood_scale: float = 1.0) -> list:
@@ -200,6 +203,7 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
             scores = None if ood is None else ood_scores(features[members], ood)
             abstain = abstains(support, scores, min_probability,
                                None if ood is None else ood["threshold"] * ood_scale).tolist()
+            group_of = {k: [classes[i] for i in group] for group in model.alike if len(group) > 1 for k in group}
             top = top_candidates(probabilities).tolist()
             rounded = np.round(probabilities, 5).tolist()
             score_list = [None] * len(members) if scores is None else \
@@ -207,7 +211,7 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
             for j, label, row, best, away, score in zip(members, labels.tolist(), rounded, top, abstain, score_list):
                 out[rows[j]] = Answer(UNCERTAIN if away else classes[label], dict(zip(classes, row)),
                                       [{"condition": classes[c], "probability": row[c]} for c in best], score,
-                                      classes[label])
+                                      classes[label], [] if away else group_of.get(label, []))
     return out
 
 
@@ -247,6 +251,7 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
             "well_id": cards.well_ids[k],
             "condition": condition_id,
             "condition_name": UNCERTAIN_NAME if condition_id == UNCERTAIN else condition(condition_id).name,
+            "one_of": result.one_of,
             "probabilities": result.probabilities,
             "candidates": result.candidates,
             "ood_score": result.ood_score,
@@ -266,8 +271,11 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
 
 
 def public(record: dict, stored: bool) -> dict:
-    """A stored record as the intake answers it (the card itself left out)."""
-    return {k: v for k, v in record.items() if k not in INTERNAL} | {"stored": stored}
+    """A stored record as the intake answers it (the card itself left out; a record stored before
+    answers carried ``one_of`` answers none)."""
+    answer = {k: v for k, v in record.items() if k not in INTERNAL}
+    answer.setdefault("one_of", [])
+    return answer | {"stored": stored}
 
 
 #: A record's keys for the service's own use, in no view: the measurement's epoch and the card's

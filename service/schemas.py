@@ -187,6 +187,11 @@ class Diagnosis(BaseModel):
     condition: str = Field(description="one of the 16 condition ids, or `uncertain` when the card is far from "
                            "anything the model was trained on or no condition is likely enough")
     condition_name: str
+    one_of: list[str] = Field(default_factory=list, description="where the model cannot tell the answer from "
+                              "other conditions by the card alone (the fleet model: a card's shape does not say where "
+                              "its loads sit against the well's static load lines), the conditions it stands for, "
+                              "`condition` the likeliest of them: read the answer as one of these; empty when the "
+                              "answer is its condition alone, and for `uncertain`")
     probabilities: dict[str, float] = Field(description="all 16, calibrated")
     candidates: list[Candidate] = Field(default_factory=list, description="the three likeliest conditions, "
                                         "likeliest first (in every answer, uncertain or not)")

@@ -13,7 +13,7 @@ from fastapi import FastAPI
 from redis import Redis
 from redis.client import Pipeline
 
-from rodpump.conditions import CONDITION_IDS
+from rodpump.conditions import CONDITION_IDS, INCOMPLETE_FILLAGE, SHAPE_ALIKE
 from rodpump.confidence import UNCERTAIN
 from rodpump.solver import simulate_conditions
 from rodpump.wells import well_from_dict, well_to_dict
@@ -63,6 +63,7 @@ def test_cards_are_diagnosed_by_the_well_model(http, trained):
         body = answer.json()
         assert body["model"] == "v0001"
         assert body["condition"] == cid, (cid, sorted(body["probabilities"].items(), key=lambda kv: -kv[1])[:3])
+        assert body["one_of"] == []  # read against its own well's static loads, a well model tells all apart
         assert set(body["probabilities"]) == set(CONDITION_IDS)
         assert sum(body["probabilities"].values()) == pytest.approx(1.0, abs=1e-3)
         assert body["latency_ms"] < 1000
@@ -575,6 +576,24 @@ def test_an_abstaining_answer_keeps_the_answer_it_abstained_from(tmp_path):
     assert all(a.likeliest == a.condition for a in sure)
     assert [a.condition for a in unsure] == [UNCERTAIN] * 3
     assert [a.likeliest for a in unsure] == [a.condition for a in sure]
+
+
+def test_an_answer_for_conditions_the_card_does_not_tell_apart_names_them(tmp_path):
+    """The fleet model answers a card that is surely one of a group of alike conditions
+    (rodpump.conditions.SHAPE_ALIKE) with the group's likeliest member, and says so: ``one_of``
+    lists the group. An answer outside every group, and an abstention, list none."""
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    ids = ["gas_influence", "insufficient_liquid", "rod_parting", "tubing_leak", "normal", "top_pump_bump"]
+    r = simulate_conditions(load_example("seed_well_01"), ids, 0.6, points=200)
+    cards = _Cards(r.position, r.load)
+    answers = classify([fleet] * len(ids), cards, min_probability=0.0, ood_scale=1e9)
+    for answer in answers:
+        group = next((list(g) for g in SHAPE_ALIKE if answer.condition in g), [])
+        assert answer.one_of == group, answer
+        if group:  # sure of the group as a whole, however it splits
+            assert sum(answer.probabilities[c] for c in group) >= max(answer.probabilities.values())
+    assert {answers[0].condition, answers[1].condition} <= set(INCOMPLETE_FILLAGE)
+    assert all(a.one_of == [] for a in classify([fleet] * len(ids), cards, min_probability=1.01))
 
 
 @pytest.mark.parametrize(("record", "fitted"), [

@@ -48,10 +48,13 @@ def assert_answer_shape(body: dict) -> None:
     assert set(body) <= set(Diagnosis.model_fields) | ({"index"} if "index" in body else set())
     if body["condition"] == UNCERTAIN:
         assert body["condition_name"] == UNCERTAIN_NAME
-    elif body["condition"] != candidates[0]["condition"]:
-        # a group of alike conditions outweighed the likeliest single one (rodpump.confidence.answered)
-        group = next(g for g in SHAPE_ALIKE if body["condition"] in g)
-        assert sum(body["probabilities"][c] for c in group) > candidates[0]["probability"]
+        assert body["one_of"] == []
+    elif body["one_of"]:
+        # one answer for a group of alike conditions, its likeliest member (rodpump.confidence.answered)
+        assert body["condition"] in body["one_of"] and tuple(body["one_of"]) in SHAPE_ALIKE
+        assert sum(body["probabilities"][c] for c in body["one_of"]) >= candidates[0]["probability"]
+    else:
+        assert body["condition"] == candidates[0]["condition"]
 
 
 def _samples(http):
