@@ -18,7 +18,7 @@ from rodpump.confidence import UNCERTAIN
 from rodpump.solver import simulate_conditions
 from rodpump.wells import well_from_dict, well_to_dict
 from service import store
-from service.diagnosis import check_cards, classify
+from service.diagnosis import check_cards, classify, public
 from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
@@ -594,6 +594,11 @@ def test_an_answer_for_conditions_the_card_does_not_tell_apart_names_them(tmp_pa
             assert sum(answer.probabilities[c] for c in group) >= max(answer.probabilities.values())
     assert {answers[0].condition, answers[1].condition} <= set(INCOMPLETE_FILLAGE)
     assert all(a.one_of == [] for a in classify([fleet] * len(ids), cards, min_probability=1.01))
+
+
+def test_a_record_stored_before_answers_named_their_group_answers_none():
+    old = {"card_id": "c-1", "condition": "rod_parting", "likeliest": "rod_parting", "card": {}, "card_digest": "x"}
+    assert public(old, stored=True) == {"card_id": "c-1", "condition": "rod_parting", "one_of": [], "stored": True}
 
 
 @pytest.mark.parametrize(("record", "fitted"), [
