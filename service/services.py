@@ -515,12 +515,24 @@ def answered_analysis(record: dict, well) -> dict:
     return card_analysis(position, load, well) | (record.get("analysis") or {})
 
 
+def diagnosis_caption(record: dict) -> str:
+    """A stored diagnosis in words, as the card plot's title gives it: its condition and that
+    answer's probability (an uncertain card's: of the answer it abstained from); for an answer
+    that stands for a group of conditions its card does not tell apart (``one_of``), the group
+    and its members' probability together."""
+    group = record.get("one_of") or []
+    if group:
+        together = sum(record["probabilities"][c] for c in group)
+        return f"one of {', '.join(BY_ID[c].name for c in group)} ({together:.0%} together, model {record['model']})"
+    probability = record["probabilities"][diagnosed_condition(record)]
+    return f"{record['condition_name']} ({probability:.0%}, model {record['model']})"
+
+
 def card_plot(redis, well_id: str, card_id: str) -> bytes:
     from rodpump import plots  # noqa: PLC0415 - matplotlib only when a plot is asked for
 
     record = card_detail(redis, well_id, card_id)
-    probability = record["probabilities"][diagnosed_condition(record)]  # an uncertain card's: the answer it abstained from
-    title = f"{well_id} {record['measured_at']}: {record['condition_name']} ({probability:.0%}, model {record['model']})"
+    title = f"{well_id} {record['measured_at']}: {diagnosis_caption(record)}"
     position = np.asarray(record["card"]["position_m"])
     overlay = None
     production = (record.get("production") or {}).get("result") or {}

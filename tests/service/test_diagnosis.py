@@ -23,7 +23,7 @@ from service.errors import ApiError, NotFound
 from service.metrics import Metrics
 from service.registry import LoadedModel, ModelRegistry
 from service.schemas import CardIn
-from service.services import SubmittedCard, diagnose_submitted, diagnosed_condition
+from service.services import SubmittedCard, diagnose_submitted, diagnosed_condition, diagnosis_caption
 from service.settings import Settings
 from tests.conftest import load_example
 
@@ -599,6 +599,17 @@ def test_an_answer_for_conditions_the_card_does_not_tell_apart_names_them(tmp_pa
 def test_a_record_stored_before_answers_named_their_group_answers_none():
     old = {"card_id": "c-1", "condition": "rod_parting", "likeliest": "rod_parting", "card": {}, "card_digest": "x"}
     assert public(old, stored=True) == {"card_id": "c-1", "condition": "rod_parting", "one_of": [], "stored": True}
+
+
+def test_a_card_plots_caption_names_the_group_its_answer_stands_for():
+    pound = "insufficient liquid supply (fluid pound)"
+    probabilities = {c: 0.0 for c in CONDITION_IDS} | {"gas_influence": 0.3, "insufficient_liquid": 0.35, "normal": 0.2}
+    group = {"condition": "insufficient_liquid", "condition_name": pound, "likeliest": "insufficient_liquid",
+             "one_of": list(INCOMPLETE_FILLAGE), "probabilities": probabilities, "candidates": [], "model": "fleet"}
+    assert diagnosis_caption(group) == f"one of gas influence, {pound} (65% together, model fleet)"
+    alone = f"{pound} (35%, model fleet)"
+    assert diagnosis_caption(group | {"one_of": []}) == alone
+    assert diagnosis_caption({k: v for k, v in group.items() if k != "one_of"}) == alone  # stored before it
 
 
 @pytest.mark.parametrize(("record", "fitted"), [
