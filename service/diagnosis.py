@@ -9,7 +9,7 @@ import os
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import orjson
@@ -270,12 +270,17 @@ def records(cards: CheckedCards, models: list, results: list, analyses: list,
     return out
 
 
+def shown(record: dict, hidden: Sequence[str]) -> dict:
+    """A stored record without its ``hidden`` keys, as a view shows it: a record stored before
+    answers carried ``one_of`` answers none."""
+    view = {k: v for k, v in record.items() if k not in hidden}
+    view.setdefault("one_of", [])
+    return view
+
+
 def public(record: dict, stored: bool) -> dict:
-    """A stored record as the intake answers it (the card itself left out; a record stored before
-    answers carried ``one_of`` answers none)."""
-    answer = {k: v for k, v in record.items() if k not in INTERNAL}
-    answer.setdefault("one_of", [])
-    return answer | {"stored": stored}
+    """A stored record as the intake answers it (the card itself left out)."""
+    return shown(record, INTERNAL) | {"stored": stored}
 
 
 #: A record's keys for the service's own use, in no view: the measurement's epoch and the card's

@@ -497,7 +497,7 @@ def card_detail(redis, well_id: str, card_id: str) -> dict:
     record = card_store.get(redis, well_id, card_id)
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
-    detail = {k: v for k, v in record.items() if k not in diagnosis.PRIVATE}
+    detail = diagnosis.shown(record, diagnosis.PRIVATE)
     stored = store.get_well(redis, well_id)
     if stored is None:
         raise NotFound("well", well_id)
