@@ -103,21 +103,23 @@ def main() -> None:
                 done.result()
                 bar(f"trained seed {training[done]}", 0.8 * (k + 1) / len(training))
         train_seconds = time.perf_counter() - started
-        report: dict = {"figure": "field figures over the fleet model's training draws", "cards": None,
-                        "training_set": {"wells": args.wells, "per_condition": args.per_condition}}
         draws = {}
         for k, (seed, store) in enumerate(stores.items()):
             bar(f"scoring seed {seed}", 0.8 + 0.2 * k / (len(stores) + 1))
             draws[str(seed)] = field_figures(cards, store)
         bar("scoring the shipped model", 0.8 + 0.2 * len(stores) / (len(stores) + 1))
         shipped = field_figures(cards, None)
-    report["cards"] = shipped["cards"]
-    report["summary"] = spread_over(draws)
-    report["shipped"] = {figure: shipped[figure] for figure in FIGURES}
-    report["draws"] = {seed: {figure: d[figure] for figure in FIGURES} | {"per_label_recall": d["per_label_recall"]}
-                       for seed, d in draws.items()}
-    report["train_seconds"] = round(train_seconds, 1)
-    report["seconds"] = round(time.perf_counter() - started, 1)
+    report = {
+        "figure": "field figures over the fleet model's training draws",
+        "cards": shipped["cards"],
+        "training_set": {"wells": args.wells, "per_condition": args.per_condition},
+        "summary": spread_over(draws),
+        "shipped": {figure: shipped[figure] for figure in FIGURES},
+        "draws": {seed: {figure: d[figure] for figure in FIGURES} | {"per_label_recall": d["per_label_recall"]}
+                  for seed, d in draws.items()},
+        "train_seconds": round(train_seconds, 1),
+        "seconds": round(time.perf_counter() - started, 1),
+    }
     bar("done", 1.0)
     print(json.dumps(report))
 
