@@ -70,6 +70,20 @@ def high_frequency_content(load: np.ndarray) -> np.ndarray:
 MIN_POINTS = 40
 MAX_POINTS = 5000
 MAX_LOAD = 2.0e6  # [N] about 450,000 lbf: beyond any pumping unit's structure rating
+MAX_STROKE = 20.0  # [m] twice the longest long-stroke unit's (about 10 m): a wider position is another unit
+#: [s] the shortest and longest stroke that sample times may span: 60 to 0.2 strokes a minute,
+#: beyond the 1 to 20 that rod pumps run at; outside it the times are in another unit
+STROKE_PERIOD = (1.0, 300.0)
+#: A sample farther than this share of its card's stroke from its neighbours (from the mean of the
+#: two inside the card, from the one at either end) is a spike: no polished rod jumps so (the
+#: development field's cards: at most 0.016 of the stroke, but for four garbled heavy-oil cards
+#: whose position steps by 0.6 of it once, 0.30 from the step's neighbours' mean).
+MAX_POSITION_JUMP = 1 / 3
+#: Share of a card's samples from its lowest position to its highest (its upstroke), or back, that
+#: no pumping stroke goes below: a unit rises and falls over about half a stroke each (the
+#: development field's cards: 0.44 to 0.56, the garbled ones 0.9). A card without one of its
+#: halves has no downstroke (or upstroke) for its features to describe.
+MIN_STROKE_HALF = 0.05
 #: A loop that encloses this share of its bounding box running counter-clockwise runs backwards
 #: in time. Forward field cards enclose 0.26-0.9 of it clockwise, their figure-eights (heavy oil,
 #: valves that barely open) and near-lines (parted rods, failed valves) a few hundredths either
@@ -227,10 +241,17 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
         constant_x = span_x <= 1e-6 * np.maximum(1.0, largest_x)
         constant_f = span_f <= 0
         absurd = largest_f > MAX_LOAD
+        too_long = span_x > MAX_STROKE
+        spiked = cards.segment_max(_position_jumps(cards)) > MAX_POSITION_JUMP * span_x
+        # each card's share of samples from its lowest position to its highest, cyclically
+        rise = ((cards.segment_argmin(-cards.position, -high_x) - cards.segment_argmin(cards.position, low_x))
+                % cards.lengths) / cards.lengths
+        one_sided = (rise < MIN_STROKE_HALF) | (rise > 1 - MIN_STROKE_HALF)
         short = cards.lengths < MIN_POINTS  # only a padded card can be, once its padding is off
         timed = np.array([t is not None for t in cards.time])
         # the checks of the cards that fail one (or have sample times), in order
-        for k in np.flatnonzero(bad_position | bad_load | constant_x | constant_f | absurd | short | timed):
+        for k in np.flatnonzero(bad_position | bad_load | constant_x | constant_f | absurd | too_long | spiked
+                                | one_sided | short | timed):
             i = sized[k]
             x, f, t = cards.card(k)
             if short[k]:
@@ -246,6 +267,17 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
                 errors[i] = CardError("load", "is constant")
             elif absurd[k]:
                 errors[i] = CardError("load", f"exceeds {MAX_LOAD / 1e3:.0f} kN: check the load unit")
+            elif too_long[k]:
+                errors[i] = CardError("position", f"spans {span_x[k]:.4g} m, beyond any pumping unit's stroke "
+                                      f"({MAX_STROKE:.0f} m): check the position unit")
+            elif spiked[k]:
+                spike = int(np.argmax(_position_jumps(MeasuredCards.from_arrays([x], [f]))))
+                errors[i] = CardError(f"position[{spike}]", "jumps more than a third of the stroke from the samples "
+                                      "next to it: a spike, not the polished rod's motion")
+            elif one_sided[k]:
+                errors[i] = CardError("position", f"rises from its lowest to its highest value in "
+                                      f"{round(rise[k] * x.size)} of its {x.size} samples: not one pumping stroke, "
+                                      "which rises over about half its samples and falls over the rest")
             elif t is not None:
                 errors[i] = _time_error(t)
     usable = np.array([errors[i] is None for i in sized], dtype=bool)
@@ -351,6 +383,19 @@ def _per_sample(factor, cards: list[int], lengths: np.ndarray):
     return factor if factor.ndim == 0 else np.repeat(factor[cards], lengths)
 
 
+def _position_jumps(cards: MeasuredCards) -> np.ndarray:
+    """How far each sample's position lies from its neighbours' in its card [m], end to end: from
+    the mean of the two inside a card, from the one next to it at either end (a card need not
+    close: a partial stroke)."""
+    x = cards.position
+    if x.size < 2:
+        return np.zeros(x.size)
+    before, after = np.r_[x[:1], x[:-1]], np.r_[x[1:], x[-1:]]
+    first, last = cards.starts, cards.starts + cards.lengths - 1
+    before[first], after[last] = x[first + 1], x[last - 1]  # an end's only neighbour, on both sides
+    return np.abs(x - 0.5 * (before + after))
+
+
 def _time_error(time: np.ndarray) -> CardError | None:
     bad = np.flatnonzero(~np.isfinite(time))
     if bad.size:
@@ -358,6 +403,10 @@ def _time_error(time: np.ndarray) -> CardError | None:
     step = np.diff(time)
     if np.any(step <= 0):
         return CardError(f"time[{int(np.argmax(step <= 0)) + 1}]", "sample times must increase")
+    period = time[-1] - time[0] + np.median(step)
+    if not STROKE_PERIOD[0] <= period <= STROKE_PERIOD[1]:
+        return CardError("time", f"spans a stroke of {period:.4g} s; a pumping stroke takes {STROKE_PERIOD[0]:.0f} to "
+                         f"{STROKE_PERIOD[1]:.0f} s: check that the times are in seconds")
     return None
 
 

@@ -27,8 +27,14 @@ LOAD = 40e3 + 20e3 * np.sin(2 * np.pi * TAU + 0.3)
         (POSITION, np.where(TAU == TAU[3], np.inf, LOAD), None, "load[3]"),
         (np.ones(N), LOAD, None, "position"),
         (POSITION, LOAD * 100, None, "load"),
+        (POSITION * 1e4, LOAD, None, "position"),  # mm sent as m, twice over
+        (np.r_[POSITION[:-1], POSITION.max() + 0.01], LOAD, None, f"position[{N - 1}]"),  # a spike at either end
+        (np.r_[POSITION.max() + 0.01, POSITION[1:]], LOAD, None, "position[0]"),
         (POSITION, LOAD, np.r_[0.0, np.ones(N - 1)], "time[2]"),
         (POSITION, LOAD, np.arange(N - 1.0), "time"),
+        (POSITION, LOAD, np.arange(N) * 60.0, "time"),  # a 12 s stroke in milliseconds, taken as seconds
+        (POSITION, LOAD, np.arange(N) * 1e300, "time"),
+        (POSITION, LOAD, np.arange(N) * 1e-300, "time"),
     ],
 )
 def test_unusable_cards_name_the_field(position, load, time, field):
@@ -191,6 +197,31 @@ def test_padded_cards_are_trimmed(field_cards, simulated):
     # a card padded to fewer than 40 real points is refused
     with pytest.raises(CardError, match="padding"):
         validate_card(np.r_[x[::20], np.zeros(40)], np.r_[f[::20], np.zeros(40)])
+
+
+def test_a_spike_in_the_position_is_refused_and_named(field_cards, simulated):
+    """No polished rod jumps a third of its stroke between two samples: such a sample is a spike,
+    and a spike at either end of a card leaves it no downstroke for its features to describe. The
+    error names it, on a real card and a simulated one; the real cards as they come, the garbled
+    ones among them, all pass."""
+    x, f = _field_card(field_cards, "REGULAR_WORK", 200)
+    for position, load in ((x, f), simulated[:2]):
+        for spike in (0, position.size // 3, position.size - 1):
+            spiked = position.copy()
+            # to the far side of the stroke from where the card is at that sample
+            low = position[spike] < np.median(position)
+            spiked[spike] = position.max() + 0.01 * np.ptp(position) if low else position.min() - 0.01 * np.ptp(position)
+            error = measured_cards([spiked], [load])[1][0]
+            assert error is not None and error.field == f"position[{spike}]"
+    assert not any(measured_cards([c[2] for c in field_cards], [c[3] for c in field_cards])[1])
+
+
+def test_a_card_without_a_downstroke_is_refused():
+    """A position that rises over all but a few samples and falls back in steps short of a spike
+    is no pumping stroke."""
+    rising = np.r_[np.linspace(0.0, 5.0, N - 4), 3.9, 2.8, 1.7, 0.6]
+    error = measured_cards([rising], [LOAD])[1][0]
+    assert error is not None and error.field == "position" and "not one pumping stroke" in str(error)
 
 
 def test_real_zero_samples_are_not_padding(field_cards):

@@ -187,6 +187,24 @@ def test_a_card_measured_more_than_a_day_ahead_of_the_server_is_refused(http):
     assert soon.status_code == 200, soon.text  # a controller's clock a little ahead is still taken
 
 
+def test_a_card_with_a_spike_or_an_absurd_stroke_is_refused_by_its_sample(http):
+    """A spike at a card's end left it without a downstroke: its answer's probabilities were NaN,
+    stored, and its plot a 500. A position a thousand times too wide was taken and its stored card
+    could not be read back. Both are refused, naming the field; nothing is stored."""
+    assert http.put("/v1/wells/spiked", json=GOOD).status_code in (200, 201)
+    card = measured_cards(well_from_dict(http.get("/v1/wells/spiked").json()["well"]), ["normal"])[0]
+    top = max(card["position"])
+    for k in (0, len(card["position"]) - 1):
+        spiked = {**card, "position": [top + 0.01 if i == k else x for i, x in enumerate(card["position"])]}
+        assert_error(http.post("/v1/wells/spiked/cards", json=spiked), 422, f"position[{k}]", "invalid_card")
+        assert_error(http.post("/v1/diagnose", json=spiked), 422, f"position[{k}]", "invalid_card")
+    wide = {**card, "position": [x * 1e304 for x in card["position"]]}
+    refused = http.post("/v1/wells/spiked/cards", json=wide)
+    assert_error(refused, 422, "position", "invalid_card")
+    assert "check the position unit" in refused.json()["error"]["message"]
+    assert http.get("/v1/wells/spiked/cards").json()["total"] == 0
+
+
 def test_a_wrongly_typed_batch_item_fails_alone(http):
     from datetime import datetime, timedelta, timezone
 
