@@ -124,6 +124,9 @@ class JobOut(BaseModel):
 
 
 MAX_CLOCK_AHEAD = timedelta(days=1)  # a controller's clock may be off, not by more
+#: No controller recorded a card before the Unix epoch: an earlier stamp is a clock never set
+#: (year 1, 1900), which the history would keep at its bottom for good
+EARLIEST_MEASURED_AT = datetime(1970, 1, 1, tzinfo=timezone.utc)
 PositionUnit = Literal["m", "mm", "cm", "in", "ft"]
 LoadUnit = Literal["N", "kN", "lbf", "klbf", "kgf"]
 
@@ -145,12 +148,14 @@ class CardIn(BaseModel):
 
     @field_validator("measured_at")
     @classmethod
-    def _not_in_the_future(cls, value: datetime | None) -> datetime | None:
+    def _on_a_set_clock(cls, value: datetime | None) -> datetime | None:
         # the history is newest first: a card stamped far ahead would stay on top of it for good
         if value is not None:
             aware = value.replace(tzinfo=timezone.utc) if value.tzinfo is None else value  # naive: UTC, as stored
             if aware > datetime.now(timezone.utc) + MAX_CLOCK_AHEAD:
                 raise ValueError(f"more than {MAX_CLOCK_AHEAD.days} day ahead of the server's clock")
+            if aware < EARLIEST_MEASURED_AT:  # compared as aware times: no conversion to overflow
+                raise ValueError("before 1970: the controller's clock is not set")
         return value
 
 

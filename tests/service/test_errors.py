@@ -187,6 +187,22 @@ def test_a_card_measured_more_than_a_day_ahead_of_the_server_is_refused(http):
     assert soon.status_code == 200, soon.text  # a controller's clock a little ahead is still taken
 
 
+def test_a_card_stamped_before_1970_is_refused_not_500(http):
+    """A controller whose clock was never set stamps year 1 or 1900; in UTC, year 1 at +14:00 is
+    before the calendar's first day. Refused as the field it is, and nothing stored."""
+    assert http.put("/v1/wells/clock-unset", json=GOOD).status_code in (200, 201)
+    card = measured_cards(well_from_dict(http.get("/v1/wells/clock-unset").json()["well"]), ["normal"])[0]
+    for stamp in ("0001-01-01T00:00:00+14:00", "0001-01-01T00:00:00Z", "1900-01-01T00:00:00", "1969-12-31T23:59:59Z"):
+        refused = http.post("/v1/wells/clock-unset/cards", json={**card, "measured_at": stamp})
+        assert_error(refused, 422, "measured_at", "invalid_request")
+        assert "before 1970" in refused.json()["error"]["message"]
+        batch = http.post("/v1/cards:batch", json={"cards": [{"well_id": "clock-unset", **card, "measured_at": stamp}]})
+        assert batch.status_code == 200 and batch.json()["results"][0]["error"]["field"] == "cards[0].measured_at"
+    assert http.get("/v1/wells/clock-unset/cards").json()["total"] == 0
+    taken = http.post("/v1/wells/clock-unset/cards", json={**card, "measured_at": "1970-01-01T00:00:00Z"})
+    assert taken.status_code == 200 and taken.json()["measured_at"] == "1970-01-01T00:00:00.000Z"
+
+
 def test_a_card_with_a_spike_or_an_absurd_stroke_is_refused_by_its_sample(http):
     """A spike at a card's end left it without a downstroke: its answer's probabilities were NaN,
     stored, and its plot a 500. A position a thousand times too wide was taken and its stored card
