@@ -398,6 +398,17 @@ class RefusedCard:
     error: ApiError
 
 
+def _item_error(error: ApiError, index: int) -> dict:
+    """A batch item's error, its field named within the batch (``cards[3].load``), as a wrongly
+    typed item's is, whichever check found it."""
+    field = error.field
+    if not field:
+        return {"code": error.code, "message": error.message}
+    named = field if field.startswith("cards[") else f"cards[{index}].{field}"
+    message = f"{named}{error.message[len(field):]}" if error.message.startswith(field) else error.message
+    return {"code": error.code, "message": message, "field": named}
+
+
 def diagnose_batch(redis, registry, settings, metrics, cards: list) -> dict:
     """The cards of a batch (each a BatchCardIn, or a RefusedCard that fails its own item only)
     diagnosed as one; an unexpected failure fails its own card only."""
@@ -415,8 +426,7 @@ def diagnose_batch(redis, registry, settings, metrics, cards: list) -> dict:
     items = []
     for i, r in enumerate(results):
         if isinstance(r, ApiError):
-            error = {"code": r.code, "message": r.message, **({"field": r.field} if r.field else {})}
-            items.append({"index": i, "well_id": cards[i].well_id, "error": error})
+            items.append({"index": i, "well_id": cards[i].well_id, "error": _item_error(r, i)})
         else:
             items.append({"index": i, **r})
     failed = sum("error" in item for item in items)

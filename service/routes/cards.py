@@ -8,6 +8,7 @@ import orjson
 from fastapi import APIRouter, Path, Query, Request, Response
 from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
+from pydantic_core import from_json
 from starlette.concurrency import run_in_threadpool
 
 from rodpump.wells import WellError, string_and_pump_from_dict
@@ -81,9 +82,9 @@ def parse_batch(body: bytes) -> list:
     except RequestValidationError as exc:
         in_items = all(len(e["loc"]) >= 3 and e["loc"][1] == "cards" and isinstance(e["loc"][2], int)
                        for e in exc.errors())
-        try:
-            raw = orjson.loads(body)["cards"] if in_items else None
-        except (orjson.JSONDecodeError, TypeError, KeyError):  # what pydantic's parser takes, orjson may not
+        try:  # parsed as pydantic parses JSON: NaN and Infinity are numbers, which the card checks refuse
+            raw = from_json(body, allow_inf_nan=True)["cards"] if in_items else None
+        except (ValueError, TypeError, KeyError):
             raw = None
         if not isinstance(raw, list):
             raise

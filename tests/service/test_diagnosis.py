@@ -161,7 +161,9 @@ def test_batch_of_many_wells(http, trained):
     assert [r["index"] for r in results] == list(range(len(items)))
     assert [r.get("condition") for r in results[:3]] == ["normal", "rod_parting", "traveling_valve_failure"]
     assert results[3]["error"]["code"] == "not_found"
-    assert results[4]["error"]["field"] == "position" and "points" in results[4]["error"]["message"]
+    # named within the batch, as a wrongly typed item's field is
+    assert results[4]["error"]["field"] == "cards[4].position" and "points" in results[4]["error"]["message"]
+    assert results[4]["error"]["message"].startswith("cards[4].position: ")
     assert results[5]["model"] == "fleet"
     assert body["diagnosed"] == 4 and body["failed"] == 2
 

@@ -248,6 +248,30 @@ def test_a_wrongly_typed_batch_item_fails_alone(http):
     assert [x["well_id"] for x in results] == ["batch-typed"] * 3 + [None, None, "batch-typed", "batch-typed"]
 
 
+def test_a_batch_item_with_nan_fails_alone_beside_a_wrongly_typed_one(http):
+    """JSON has no NaN, but controllers write it, and pydantic's parser reads it: where another item
+    is wrongly typed and each item is parsed on its own, the items with NaN, Infinity or 1e400 are
+    refused as the numbers they are, naming their sample, and the good card is still diagnosed."""
+    assert http.put("/v1/wells/batch-nan", json=GOOD).status_code in (200, 201)
+    card = measured_cards(well_from_dict(http.get("/v1/wells/batch-nan").json()["well"]), ["normal"])[0]
+    numbers = lambda values: "[" + ",".join(map(repr, values)) + "]"  # noqa: E731
+    item = lambda position, load, extra="": (  # noqa: E731
+        f'{{"well_id":"batch-nan","position":{position},"load":{load}{extra}}}')
+    good = numbers(card["position"]), numbers(card["load"])
+    items = [item(good[0], "[NaN" + good[1][good[1].index(","):]),
+             item('["x"' + good[0][good[0].index(","):], good[1]),
+             item(good[0], "[Infinity" + good[1][good[1].index(","):]),
+             item(good[0], "[1e400" + good[1][good[1].index(","):]),
+             item(*good, ',"card_id":"b-good"')]
+    r = http.post("/v1/cards:batch", content='{"cards":[' + ",".join(items) + "]}",
+                  headers={"content-type": "application/json"})
+    assert r.status_code == 200, r.text
+    results = r.json()["results"]
+    assert [x.get("error", {}).get("field") for x in results] == [
+        "cards[0].load[0]", "cards[1].position[0]", "cards[2].load[0]", "cards[3].load[0]", None]
+    assert results[4]["card_id"] == "b-good" and "condition" in results[4]
+
+
 @pytest.mark.parametrize("body, field", [({"cards": "many"}, "cards"), ({"cards": []}, "cards"),
                                          ({"cards": [{"well_id": "w", "position": [0, 1], "load": [1, 2]}], "extra": 1}, "extra"),
                                          ({}, "cards")])
