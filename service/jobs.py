@@ -7,6 +7,8 @@ workers' too), never pickles: whoever can write to Redis must not run code in th
 
 from __future__ import annotations
 
+import uuid
+
 from redis import Redis
 from rq import Queue, Retry
 from rq.exceptions import NoSuchJobError
@@ -36,8 +38,9 @@ def job_by_id(redis: Redis, job_id: str) -> Job:
 def enqueue(redis: Redis, settings: Settings, queue_name: str, func: str, *args, kind: str, timeout: int,
             meta: dict | None = None, job_id: str | None = None) -> Job:
     """Enqueue ``func`` (an import path) with explicit timeout, retries on worker death, and the
-    initial progress ``queued``; 503 ``queue_full`` (with ``Retry-After``) while the queue already
-    holds ``MAX_QUEUED_JOBS`` jobs waiting for a worker."""
+    initial progress ``queued``, under ``job_id`` or a new one of 32 hex digits, as every id the
+    service makes (RQ's own has dashes); 503 ``queue_full`` (with ``Retry-After``) while the queue
+    already holds ``MAX_QUEUED_JOBS`` jobs waiting for a worker."""
     target = queue(redis, queue_name)
     waiting = target.count
     if waiting >= settings.max_queued_jobs:
@@ -48,7 +51,7 @@ def enqueue(redis: Redis, settings: Settings, queue_name: str, func: str, *args,
         func, *args, job_timeout=timeout, result_ttl=settings.result_ttl_s, failure_ttl=settings.result_ttl_s,
         retry=Retry(max=settings.job_retries) if settings.job_retries else None,
         meta={"kind": kind, "progress": {"fraction": 0.0, "stage": "queued"}, **(meta or {})},
-        description=kind, job_id=job_id,
+        description=kind, job_id=job_id or uuid.uuid4().hex,
     )
 
 

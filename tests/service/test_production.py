@@ -1,5 +1,6 @@
 """Production-rate inversion through the real queue, and the card analysis in every answer."""
 
+import re
 from datetime import datetime, timedelta, timezone
 
 import pytest
@@ -36,7 +37,7 @@ def test_quantify_runs_the_inversion_and_the_card_shows_it(http, trained):
     well, _, _ = trained
     card = {**measured_cards(well, ["normal"], 0.5, seed=11)[0], "card_id": "prod-normal"}
     answer = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"}, json=card).json()
-    assert answer["condition"] == "normal" and answer["production_job_id"]
+    assert answer["condition"] == "normal" and re.fullmatch(r"[0-9a-f]{32}", answer["production_job_id"])  # as every id
     job = poll_job(http, answer["production_job_id"], 120)
     assert job["status"] == "finished", job
     result = job["result"]
