@@ -90,6 +90,11 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
+        if exc.status_code == 400 and isinstance(exc.__cause__, (ValueError, RecursionError)):
+            # a body the JSON decoder gave up on without a decode error: an integer of thousands of
+            # digits (ValueError), nesting deeper than the interpreter recurses: bad input all the same
+            return error_response(422, "invalid_json", f"request body could not be read as JSON ({exc.__cause__})",
+                                  "body")
         code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
         return error_response(exc.status_code, code, str(exc.detail))
 

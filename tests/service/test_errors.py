@@ -74,6 +74,16 @@ def test_malformed_json(http):
     assert_error(r, 422, "body", "invalid_json")
 
 
+@pytest.mark.parametrize("path, body", [
+    ("/v1/wells/x1/models", b'{"seed": ' + b"9" * 5000 + b"}"),  # past Python's 4,300 digits of an int
+    ("/v1/wells/x1", b"[" * 100_000 + b"]" * 100_000),  # deeper than the decoder recurses
+])
+def test_json_the_decoder_gives_up_on_is_malformed_json_too(http, path, body):
+    method = "POST" if path.endswith("models") else "PUT"
+    r = http.request(method, path, content=body, headers={"content-type": "application/json"})
+    assert_error(r, 422, "body", "invalid_json")
+
+
 def test_body_not_an_object(http):
     assert_error(http.put("/v1/wells/x2", json=[1, 2, 3]), 422, code="invalid_request")
 
