@@ -479,6 +479,12 @@ class _Fields:
             raise WellError(self._name(key), f"must be at most {maximum / factor:g}")
         return si
 
+    def sent(self, name: str) -> str:
+        """The field, as sent, that the quantity ``name`` came in (``submergence_ft``), for an error
+        found by comparing it with another; ``name`` itself where it was not given."""
+        key = next((k for k in self.used if k == name or k.startswith(name + "_")), name)
+        return self._name(key)
+
     def finish(self) -> None:
         """Reject keys this reader did not consume (a typo must not pass silently)."""
         extra = sorted(set(self.data) - self.used - {"note", "notes", "source"})
@@ -828,9 +834,9 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
         raise WellError("tubing.anchored", "must be true or false")
     tf.finish()
     if tubing_od <= tubing_id:
-        raise WellError("tubing.outer_diameter", "must exceed the inner diameter")
+        raise WellError(tf.sent("outer_diameter"), "must exceed the inner diameter")
     if pump.plunger_diameter >= tubing_id * 1.6:
-        raise WellError("pump.plunger_diameter", "too large for the tubing")
+        raise WellError(pf.sent("plunger_diameter"), "too large for the tubing")
     for i, taper in enumerate(rods):
         if taper.diameter >= tubing_id:
             raise WellError(f"rod_string[{i}].diameter", "must be smaller than the tubing inner diameter")
@@ -843,12 +849,12 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     submergence = f.quantity("submergence", "length", required=False, positive=False, minimum=0.0)
     pip = f.quantity("pump_intake_pressure", "pressure", required=False, positive=False, minimum=0.0)
     if submergence is not None and pip is not None:
-        raise WellError("pump_intake_pressure", "give submergence or pump_intake_pressure, not both")
+        raise WellError(f.sent("pump_intake_pressure"), "give submergence or pump_intake_pressure, not both")
     if pip is None:
         if submergence is None:
             raise WellError("submergence", "is required (submergence_m or pump_intake_pressure_mpa)")
         if submergence > pump.depth:
-            raise WellError("submergence", "exceeds the pump depth")
+            raise WellError(f.sent("submergence"), "exceeds the pump depth")
         pip = chp + fluid.density * GRAVITY * submergence
     damping = f.quantity("damping", "fraction", default=0.1, minimum=0.005, maximum=2.0)
     survey = _parse_survey(f.raw("survey"), sum(t.length for t in rods))

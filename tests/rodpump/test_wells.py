@@ -65,10 +65,10 @@ def _mutate(change):
         (lambda d: d.pop("stroke_length_m"), "stroke_length"),
         (lambda d: d.update(stroke_length_furlong=1), "stroke_length_furlong"),
         (lambda d: d["pump"].update(depth_m="deep"), "pump.depth_m"),
-        (lambda d: d.update(submergence_m=5000), "submergence"),
+        (lambda d: d.update(submergence_m=5000), "submergence_m"),  # named as sent
         (lambda d: d.update(colour="red"), "colour"),
         (lambda d: d["rod_string"][0].update(diameter_mm=80), "rod_string[0].diameter"),
-        (lambda d: d["tubing"].update(inner_diameter_mm=30), "pump.plunger_diameter"),
+        (lambda d: d["tubing"].update(inner_diameter_mm=30), "pump.plunger_diameter_mm"),
         (lambda d: d.update(pumping_hours_per_day=0), "pumping_hours_per_day"),
         (lambda d: d.update(pumping_hours_per_day=24.5), "pumping_hours_per_day"),
         (lambda d: d.update(pumping_hours_per_day="all day"), "pumping_hours_per_day"),

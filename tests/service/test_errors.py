@@ -49,7 +49,7 @@ BAD_WELLS = [
      "pumping_unit.designation"),
     ("rod string not a list", lambda d: d.update(rod_string={"a": 1}), "rod_string"),
     ("missing pump", lambda d: d.pop("pump"), "pump"),
-    ("submergence below pump", lambda d: d.update(submergence_m=3000), "submergence"),
+    ("submergence below pump", lambda d: d.update(submergence_m=3000), "submergence_m"),
     ("NaN-like huge speed", lambda d: d.update(strokes_per_minute=1e9), "strokes_per_minute"),
     ("negative damping", lambda d: d.update(damping=-0.1), "damping"),
 ]
