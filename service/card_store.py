@@ -19,7 +19,7 @@ import numpy as np
 import orjson
 from redis import Redis
 
-from .store import PREFIX
+from .store import PREFIX, well_key
 
 
 def card_key(well_id: str, card_id: str) -> str:
@@ -102,10 +102,13 @@ def existing_from(cards: list[tuple[str, str]], values: list) -> dict[tuple[str,
     return {card: decode(v) for card, v in zip(cards, values) if v is not None}
 
 
-def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
+def save(redis: Redis, records: list[dict], limit: int, registrations: dict[str, bytes] | None = None
+         ) -> list[bool | None]:
     """Store records (each with well_id, card_id, measured_at epoch); returns, per record,
-    whether it was new. One round trip for the lot (two where a card id was already stored),
-    then trimming of each well's history.
+    whether it was new, or None where its well is no longer the registration it was diagnosed
+    for (``registrations``: each well's ``created_at`` as read then, :func:`service.store.wells_from`). One
+    round trip for the lot (two where a card id was already stored), then trimming of each
+    well's history.
 
     Each write is one MULTI/EXEC: the records and their history entries are kept together or not
     at all (a full Redis refuses the lot, rather than leaving records no history lists). The
@@ -114,7 +117,12 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     card with SET NX. Sixteen SETs cost the client far more than one MSETNX, and Redis little
     either way. On that second path alone, the first transaction's history entries point at no
     record until the second is done; if the second fails (Redis full or gone in between), they
-    stay so until trimmed: a history page leaves them out, its total counts them."""
+    stay so until trimmed: a history page leaves them out, its total counts them.
+
+    The same transaction reads each well's registration. A well deleted (and perhaps registered
+    again) while its cards were diagnosed has lost them to its deletion, or will: a card written
+    before the deletion goes with the well's cards; one written after it, found so here, is taken
+    out again, so that a well registered anew starts with no history, as the API says."""
     if not records:
         return []
     values = [(card_key(r["well_id"], r["card_id"]), value) for r, value in zip(records, encode_records(records))]
@@ -122,31 +130,47 @@ def save(redis: Redis, records: list[dict], limit: int) -> list[bool]:
     for r in records:  # the first of a card_id posted twice keeps its place, as its record does
         by_well.setdefault(r["well_id"], {}).setdefault(r["card_id"], r["measured_at_epoch"])
     if len(dict(values)) == len(values):  # MSETNX of a key twice would write its last value
-        all_new, counts = _write(redis, by_well, lambda pipe: pipe.execute_command(
+        all_new, counts, registered = _write(redis, by_well, lambda pipe: pipe.execute_command(
             "MSETNX", *[part for pair in values for part in pair]))
         if all_new[0]:
-            created = [True] * len(records)
-            _trim_histories(redis, by_well, counts, limit)
-            return created
+            return _kept(redis, records, [True] * len(records), by_well, counts, registered, registrations, limit)
     # SET key value NX, the command as is: redis-py's keyword handling costs more than Redis does
-    created, counts = _write(redis, by_well, lambda pipe: [pipe.execute_command("SET", key, value, "NX")
-                                                           for key, value in values])
-    _trim_histories(redis, by_well, counts, limit)
-    return [bool(new) for new in created]
+    created, counts, registered = _write(redis, by_well, lambda pipe: [pipe.execute_command("SET", key, value, "NX")
+                                                                       for key, value in values])
+    return _kept(redis, records, [bool(new) for new in created], by_well, counts, registered, registrations, limit)
 
 
-def _write(redis: Redis, by_well: dict[str, dict[str, float]], queue_records) -> tuple[list, list[int]]:
+def _kept(redis: Redis, records: list[dict], created: list[bool], by_well: dict, counts: list[int],
+          registered: dict[str, bytes | None], registrations: dict[str, bytes] | None, limit: int) -> list[bool | None]:
+    """:func:`save`'s outcome once written: the records new to a well that was since deleted or
+    registered anew taken out again (None), the histories trimmed."""
+    gone = set() if registrations is None else \
+        {w for w in by_well if w in registrations and registered[w] != registrations[w]}
+    if gone:
+        mine = [(r["well_id"], r["card_id"]) for r, new in zip(records, created) if new and r["well_id"] in gone]
+        with redis.pipeline(transaction=True) as pipe:
+            for well_id, card_id in mine:
+                pipe.delete(card_key(well_id, card_id))
+                pipe.zrem(index_key(well_id), card_id)
+            pipe.execute()
+    _trim_histories(redis, {w: c for w, c in by_well.items() if w not in gone},
+                    [n for w, n in zip(by_well, counts) if w not in gone], limit)
+    return [None if r["well_id"] in gone else new for r, new in zip(records, created)]
+
+
+def _write(redis: Redis, by_well: dict[str, dict[str, float]], queue_records) -> tuple[list, list[int], dict]:
     """One transaction: the commands ``queue_records`` queues, then each well's history entries
-    (NX: a re-posted card keeps its place) and its length. Returns the records' replies and the
-    lengths."""
+    (NX: a re-posted card keeps its place), its length and its registration (``created_at``).
+    Returns the records' replies, the lengths and the registrations."""
     with redis.pipeline(transaction=True) as pipe:
         queue_records(pipe)
         for well_id, scores in by_well.items():
             pipe.zadd(index_key(well_id), scores, nx=True)
             pipe.zcard(index_key(well_id))
+            pipe.hget(well_key(well_id), "created_at")
         outcome = pipe.execute()
-    records = len(outcome) - 2 * len(by_well)
-    return outcome[:records], outcome[records + 1::2]
+    records = len(outcome) - 3 * len(by_well)
+    return outcome[:records], outcome[records + 1::3], dict(zip(by_well, outcome[records + 2::3]))
 
 
 def _trim_histories(redis: Redis, by_well: dict, counts: list[int], limit: int) -> None:

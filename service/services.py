@@ -318,18 +318,19 @@ def registered_digest(well) -> str:
     return well_digest(well_to_dict(well))
 
 
-def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) -> tuple[dict, dict]:
-    """The wells and the stored records of re-posted card ids (well id, card id), in one round
-    trip (none when there is nothing to read: cards of no well)."""
+def _wells_and_stored(redis, well_ids: list[str], cards: list[tuple[str, str]]) -> tuple[dict, dict, dict]:
+    """The wells, their registrations (store.wells_from) and the stored records of re-posted
+    card ids (well id, card id), in one round trip (none when there is nothing to read: cards of
+    no well)."""
     if not well_ids and not cards:
-        return {}, {}
+        return {}, {}, {}
     with redis.pipeline(transaction=False) as pipe:
         store.queue_wells(pipe, well_ids)
         card_store.queue_existing(pipe, cards)
         replies = pipe.execute()
     stored = replies[len(well_ids):]
-    return (store.wells_from(well_ids, replies[:len(well_ids)]),
-            card_store.existing_from(cards, stored[0] if stored else []))
+    wells, registrations = store.wells_from(well_ids, replies[:len(well_ids)])
+    return wells, registrations, card_store.existing_from(cards, stored[0] if stored else [])
 
 
 def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
@@ -344,7 +345,7 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     results: list = [None] * len(items)
     registered = list(dict.fromkeys(item.well_id for item in items if item.well_id is not None))
     keyed = [(item.well_id, item.card.card_id) for item in items if item.well_id is not None and item.card.card_id]
-    wells, known = _wells_and_stored(redis, registered, keyed)
+    wells, registrations, known = _wells_and_stored(redis, registered, keyed)
     for i, (well_id, card, *_) in enumerate(items):
         if well_id is not None and wells[well_id] is None:
             results[i] = NotFound("well", well_id)
@@ -374,8 +375,14 @@ def diagnose_submitted(redis, registry, settings, metrics, items: list) -> list:
     new = [(i, r) for i, r in zip(todo, records) if r is not None]  # (item, record) of each new diagnosis
     # cards of no well (POST /v1/diagnose) are answered, not stored
     to_store = [(i, r) for i, r in new if r["well_id"] is not None]
-    created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit) if to_store else []
-    lost = {i for (i, _), is_new in zip(to_store, created) if not is_new}
+    created = card_store.save(redis, [r for _, r in to_store], settings.card_history_limit,
+                              registrations) if to_store else []
+    # a card whose well was deleted while it was diagnosed is not kept: the well is not found
+    gone = {i for (i, _), is_new in zip(to_store, created) if is_new is None}
+    for i in gone:
+        results[i] = NotFound("well", items[i].well_id)
+    new = [(i, r) for i, r in new if i not in gone]
+    lost = {i for (i, _), is_new in zip(to_store, created) if is_new is False}
     # each answer's latency is its own, from when its request arrived
     now = time.perf_counter()
     for i, record in new:

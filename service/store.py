@@ -79,12 +79,15 @@ def delete_well(redis: Redis, well_id: str) -> bool:
 def queue_wells(pipe, well_ids: list[str]) -> None:
     """Queue the reads of ``well_ids`` on a pipeline; :func:`wells_from` reads their replies."""
     for well_id in well_ids:
-        pipe.hget(well_key(well_id), "data")
+        pipe.hmget(well_key(well_id), "data", "created_at")
 
 
-def wells_from(well_ids: list[str], replies: list) -> dict[str, Well | None]:
-    """The wells of ``well_ids`` (None where there is none) from :func:`queue_wells`' replies."""
-    return {w: None if d is None else _parsed_well(w, d) for w, d in zip(well_ids, replies)}
+def wells_from(well_ids: list[str], replies: list) -> tuple[dict[str, Well | None], dict[str, bytes]]:
+    """The wells of ``well_ids`` (None where there is none) from :func:`queue_wells`' replies,
+    and the registration of each that is: its ``created_at`` as stored, which a well registered
+    anew after a deletion has another of (service.card_store.save keeps no card of the old one)."""
+    wells = {w: None if d is None else _parsed_well(w, d) for w, (d, _) in zip(well_ids, replies)}
+    return wells, {w: created for w, (d, created) in zip(well_ids, replies) if d is not None}
 
 
 def list_wells(redis: Redis, offset: int, limit: int) -> tuple[list[StoredWell], int]:

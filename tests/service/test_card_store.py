@@ -39,6 +39,38 @@ def test_save_is_idempotent_ordered_and_trimmed(redis_server):
     assert card_store.page(redis, well_b, 0, 10)[1] == 1
 
 
+def test_a_card_of_a_well_deleted_while_it_was_diagnosed_is_not_kept(redis_server):
+    """A card is diagnosed for the well as registered when it arrived; a deletion (and a new
+    registration under the same id) before it is saved must not leave it in the new well's
+    history. The same registration keeps it; a replaced one (the well re-registered) does not,
+    and a gone one neither; another well's cards in the same save are kept."""
+    from rodpump.wells import well_from_dict
+    from service import store
+    from tests.conftest import EXAMPLES
+
+    redis = redis_server.client()
+    well = well_from_dict(orjson.loads((EXAMPLES / "seed_well_01.json").read_bytes()))
+    ids = [f"store-{uuid.uuid4().hex[:8]}" for _ in range(3)]
+    for well_id in ids:
+        store.put_well(redis, well_id, well)
+    with redis.pipeline(transaction=False) as pipe:
+        store.queue_wells(pipe, ids)
+        _, registrations = store.wells_from(ids, pipe.execute())
+    assert set(registrations) == set(ids)
+    kept, renewed, deleted = ids
+    store.delete_well(redis, renewed)
+    store.put_well(redis, renewed, well)  # the same id, a new registration
+    store.delete_well(redis, deleted)
+    records = [_record(w, f"c{k}", float(k)) for k, w in enumerate(ids + ids)]
+    assert card_store.save(redis, records, limit=10, registrations=registrations) == [True, None, None] * 2
+    assert card_store.page(redis, kept, 0, 10)[1] == 2
+    for well_id in (renewed, deleted):
+        assert card_store.page(redis, well_id, 0, 10) == ([], 0)
+        assert not list(redis.scan_iter(match=card_store.card_key(well_id, "*")))
+    # and without registrations to check, as before
+    assert card_store.save(redis, [_record(renewed, "later", 9.0)], limit=10) == [True]
+
+
 def test_a_card_id_twice_in_one_save_keeps_the_first_record_and_its_time(redis_server):
     redis = redis_server.client()
     well = f"store-{uuid.uuid4().hex[:8]}"
