@@ -49,6 +49,24 @@ class InvalidName(ModelStoreError, ValueError):
     """A well id or version the store refuses to make a path of."""
 
 
+class DamagedVersion(ModelStoreError):
+    """A stored version that is not whole: its meta.json unreadable as a model's (not JSON, not
+    an object) or missing, or its model.onnx missing. The store writes every version whole and
+    never changes it, so this is damage from outside (a disk, a hand): the version cannot serve,
+    and the store itself may still be fine."""
+
+
+def parsed_meta(raw: bytes | str, well_id: str, version: str) -> dict:
+    """A version's meta.json as the dict it must be, else :class:`DamagedVersion`."""
+    try:
+        meta = json.loads(raw)
+    except ValueError as exc:  # JSONDecodeError, and bytes that are no UTF-8
+        raise DamagedVersion(f"model {well_id}/{version}: meta.json is not JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise DamagedVersion(f"model {well_id}/{version}: meta.json is not an object")
+    return meta
+
+
 def checked_name(well_id) -> str:
     """``well_id`` if the store may make a path or a key of it, else :class:`InvalidName`."""
     if not isinstance(well_id, str) or not NAME_PATTERN.fullmatch(well_id):
@@ -192,7 +210,10 @@ class ModelStore(Store):
         probe_write(self.root)
 
     def read_onnx(self, stored: ModelVersion) -> bytes:
-        return stored.onnx_path.read_bytes()
+        try:
+            return stored.onnx_path.read_bytes()
+        except FileNotFoundError:  # its meta is there: the version is damaged, not the store
+            raise DamagedVersion(f"model {stored.well_id}/{stored.version}: model.onnx is missing") from None
 
     def versions(self, well_id: str) -> list[str]:
         base = self.well_dir(well_id)
@@ -232,8 +253,10 @@ class ModelStore(Store):
         path = self.well_dir(well_id) / checked_version(version)
         meta_path = path / "meta.json"
         if not meta_path.exists():
+            if path.is_dir():  # a version directory appears whole (renamed into place), meta and all
+                raise DamagedVersion(f"model {well_id}/{version}: meta.json is missing")
             raise ModelStoreError(f"no model version {version!r} for {well_id!r}")
-        return ModelVersion(well_id, version, path, json.loads(meta_path.read_text()))
+        return ModelVersion(well_id, version, path, parsed_meta(meta_path.read_bytes(), well_id, version))
 
     def activate(self, well_id: str, version: str) -> None:
         self.load(well_id, version)  # must exist

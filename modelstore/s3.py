@@ -34,7 +34,8 @@ from botocore.exceptions import BotoCoreError, ClientError
 from redis import Redis
 from redis.exceptions import WatchError
 
-from . import ModelStoreError, ModelVersion, Store, VERSION_PATTERN, checked_name, checked_version, next_version
+from . import (ModelStoreError, ModelVersion, Store, VERSION_PATTERN, checked_name, checked_version, next_version,
+                parsed_meta)
 
 POINTER = "rodpump:model:{}:active"  # the model's place in the bucket: stores of other buckets or prefixes may share a Redis
 # a few seconds to connect, a model's GET well within the read timeout; botocore's standard
@@ -136,7 +137,8 @@ class S3Store(Store):
                 if _code(exc) in MISSING:
                     raise ModelStoreError(f"no model version {version!r} for {well_id!r}") from None
                 raise
-        return ModelVersion(well_id, version, PurePosixPath(self.bucket, key).parent, json.loads(body))
+        return ModelVersion(well_id, version, PurePosixPath(self.bucket, key).parent,
+                            parsed_meta(body, well_id, version))
 
     def read_onnx(self, stored: ModelVersion) -> bytes:
         key = f"{self._well_prefix(stored.well_id)}onnx/{stored.meta['onnx_sha256']}.onnx"

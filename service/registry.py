@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from modelstore import ACTIVE, FLEET, FLEET_LOADS, ModelStore, ModelStoreError, Store, without_paths
+from modelstore import ACTIVE, FLEET, FLEET_LOADS, DamagedVersion, ModelStore, ModelStoreError, Store, without_paths
 from rodpump.conditions import CONDITION_IDS, LOADS_ALIKE, SHAPE_ALIKE
 from rodpump.confidence import ood_from_meta
 from rodpump.features import DESCRIBED_STATIC_LOADS, FEATURE_VERSION
@@ -218,6 +218,9 @@ class ModelRegistry:
             stored = store.load(name, version)
             onnx = store.read_onnx(stored) if stored.meta.get("feature_version") == FEATURE_VERSION \
                 else b""  # an outdated model is refused by its meta alone (_loaded)
+        except DamagedVersion as exc:  # the version cannot serve, whatever the store: kept as such
+            log.error("%s", exc)
+            return ApiError(503, "model_invalid", f"{exc}; retrain the well or activate another version")
         except (ModelStoreError, OSError) as exc:
             message = self._paths_hidden(str(exc))
             raise ApiError(503, "model_store_unavailable", f"model {name}/{version}: {message}") from None

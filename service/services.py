@@ -14,7 +14,7 @@ import numpy as np
 import orjson
 from redis import Redis
 
-from modelstore import ModelStore, ModelStoreError, Store, well_digest
+from modelstore import DamagedVersion, ModelStore, ModelStoreError, Store, well_digest
 
 from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
 from rodpump.cards import prepare_card
@@ -245,12 +245,18 @@ def calibration_cards(redis: Redis, well_id: str, count: int) -> list[dict]:
 
 
 def model_versions(registry, well_id: str) -> dict:
+    """The well's versions with what their metas say; a damaged version (modelstore.DamagedVersion)
+    listed as such, with what is wrong with it, so that one does not hide the others."""
     versions = []
     for version in registry.store.versions(well_id):
-        meta = registry.store.load(well_id, version).meta
-        validation = meta.get("validation", {})
+        try:
+            meta, damaged = registry.store.load(well_id, version).meta, None
+        except DamagedVersion as exc:
+            meta, damaged = {}, str(exc)
+        validation = meta.get("validation") or {}
         versions.append({
             "version": version,
+            "damaged": damaged,
             "created_at": iso_utc(meta.get("created_at")),
             "classifier": meta.get("classifier"),
             "feature_set": meta.get("feature_set"),
@@ -264,8 +270,17 @@ def model_versions(registry, well_id: str) -> dict:
 
 
 def activate_model(registry, well_id: str, version: str) -> dict:
+    """Make a stored version the active one, once it is known to serve: a damaged version, or one
+    trained on features this service no longer computes, is refused (409 with the reason), not
+    made the version every card of the well then fails on."""
     if version not in registry.store.versions(well_id):
         raise NotFound("model version", f"{well_id}/{version}")
+    try:
+        registry.get(well_id, version)
+    except ApiError as exc:
+        if exc.status != 503 or exc.code == "model_store_unavailable":
+            raise
+        raise ApiError(409, exc.code, f"version: {exc.message}; not activated", "version") from None
     registry.store.activate(well_id, version)
     registry.activated(well_id)  # this process serves it at once; the others within MODEL_REFRESH_S
     return {"well_id": well_id, "active": version}

@@ -151,8 +151,13 @@ def train_model(well: dict, well_id: str, options: dict, cards: list[dict] | Non
 
 def _version_of_job(store, well_id: str, job_id: str):
     """The version an earlier attempt of job ``job_id`` stored, or None."""
+    from modelstore import DamagedVersion  # noqa: PLC0415
+
     for version in reversed(store.versions(well_id)):
-        stored = store.load(well_id, version)
+        try:
+            stored = store.load(well_id, version)
+        except DamagedVersion:  # not this job's (it writes whole versions): it does not stop the training
+            continue
         if stored.meta.get("job_id") == job_id:
             return stored
     return None

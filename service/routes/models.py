@@ -37,7 +37,11 @@ def get_models(well_id: WellId, request: Request, redis: RedisDep, _: ReadAccess
 
 
 @router.post("/{well_id}/models/{version}/activate", responses=errors(
-    401, 403, 404, 422, 503, why={404: "Unknown well or model version (`not_found`)."}))
+    401, 403, 404, 409, 422, 503, why={404: "Unknown well or model version (`not_found`).",
+                                       409: "The version cannot serve (`model_invalid`: damaged files; "
+                                            "`model_outdated`: trained on older features): not activated."},
+    examples={409: {"code": "model_invalid", "message": "version: model w1/v0002: meta.json is not JSON; "
+                                                        "not activated", "field": "version"}}))
 def post_activate(
     well_id: WellId, version: Annotated[str, Path(pattern=r"^v\d{4}$")], request: Request, redis: RedisDep,
     _: OperatorAccess,

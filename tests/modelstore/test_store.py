@@ -3,7 +3,7 @@ import os
 
 import pytest
 
-from modelstore import InvalidName, ModelStore, ModelStoreError
+from modelstore import DamagedVersion, InvalidName, ModelStore, ModelStoreError
 
 
 def test_versions_are_written_whole_and_activated_atomically(tmp_path):
@@ -84,3 +84,25 @@ def test_a_wells_digest_is_its_parameters_not_its_name():
     well = well_to_dict(load_example("seed_well_01"))
     assert well_digest(well) == well_digest({**well, "name": "renamed"})
     assert well_digest(well) != well_digest({**well, "stroke_length_m": well["stroke_length_m"] * 1.01})
+
+
+def test_a_damaged_version_is_told_from_a_missing_one(tmp_path):
+    """The store writes versions whole; damage from outside (a truncated or foreign meta.json, a
+    version directory with nothing in it, a model.onnx gone) is DamagedVersion, a version that
+    is not there a plain ModelStoreError."""
+    store = ModelStore(tmp_path)
+    versions = [store.write_version("w1", b"onnx", {"feature_version": "4"}).version for _ in range(4)]
+    base = tmp_path / "w1"
+    (base / versions[0] / "meta.json").write_text('{"feature_version": "4", "trunc')
+    (base / versions[1] / "meta.json").write_text("[1, 2]")
+    (base / versions[2] / "model.onnx").unlink()
+    (base / "v0009").mkdir()
+    for version in (versions[0], versions[1], "v0009"):
+        with pytest.raises(DamagedVersion, match=f"w1/{version}"):
+            store.load("w1", version)
+    with pytest.raises(DamagedVersion, match="model.onnx"):
+        store.read_onnx(store.load("w1", versions[2]))
+    assert store.load("w1", versions[3]).meta["feature_version"] == "4"
+    with pytest.raises(ModelStoreError) as missing:
+        store.load("w1", "v0042")
+    assert not isinstance(missing.value, DamagedVersion)

@@ -22,11 +22,12 @@ MAX_BATCH_CARDS = 2
 BATCH_BODY_BYTES = MAX_BATCH_CARDS * 13_000  # service.settings.BATCH_CARD_BYTES a card
 METHODS = ("get", "put", "post", "delete", "patch")
 # documented statuses these tests cannot make the service answer: a training job that can be
-# neither started nor found (a race), a model version to activate (it needs a training), and the
-# fleet model failing for a card of no well (no Redis involved)
+# neither started nor found (a race), a model version to activate or to refuse (it needs a training:
+# tests/service/test_training_jobs.py provokes both), and the fleet model failing for a card of no
+# well (no Redis involved)
 UNPROVOKED = {
     ("POST", "/v1/wells/{well_id}/models"): {409},
-    ("POST", "/v1/wells/{well_id}/models/{version}/activate"): {200},
+    ("POST", "/v1/wells/{well_id}/models/{version}/activate"): {200, 409},
     ("POST", "/v1/diagnose"): {503},
 }
 

@@ -63,6 +63,21 @@ def test_a_broken_version_is_refused_and_remembered(store, tmp_path, monkeypatch
     assert loads == []  # not loaded again for every batch
 
 
+def test_a_damaged_version_is_model_invalid_not_a_store_outage(store, tmp_path):
+    """A version whose meta.json was truncated, or whose model.onnx went missing, cannot serve:
+    503 model_invalid naming it, as an unreadable model.onnx is; the store is not said to be down."""
+    registry = ModelRegistry(tmp_path, FLEET_DIR)
+    first, second = store.versions("w1")
+    (tmp_path / "w1" / first / "meta.json").write_text('{"feature_version": ')
+    (tmp_path / "w1" / second / "model.onnx").unlink()
+    for version, what in ((first, "meta.json"), (second, "model.onnx")):
+        (tmp_path / "w1" / "ACTIVE").write_text(version)  # as it was when activated, before the damage
+        with pytest.raises(ApiError) as raised:
+            registry.for_well("w1")
+        assert (raised.value.status, raised.value.code) == (503, "model_invalid")
+        assert f"w1/{version}" in raised.value.message and what in raised.value.message
+
+
 def test_a_well_named_fleet_does_not_take_over_the_fleet_model(tmp_path):
     """The fleet model has a store of its own: a well named ``fleet`` is a well like the others."""
     fleet = ModelStore(FLEET_DIR).active(FLEET)

@@ -83,6 +83,28 @@ def test_a_training_that_ends_after_a_rollback_leaves_the_rollback(http, worker)
     assert models["active"] == "v0001" and "v0003" in [v["version"] for v in models["versions"]]
 
 
+def test_a_damaged_version_is_listed_refused_and_trained_past(http, worker, model_dir):
+    """A version whose meta.json was truncated on disk does not break the well's listing (it is
+    listed as damaged), is refused as a rollback target (409 model_invalid) rather than made the
+    version every card then fails on, and does not stop the well's next training."""
+    assert http.put("/v1/wells/tj-damaged", json=_well()).status_code in (200, 201)
+    assert _trained(http, "tj-damaged")["version"] == "v0001"
+    assert _trained(http, "tj-damaged")["version"] == "v0002"
+    meta = model_dir / "tj-damaged" / "v0001" / "meta.json"
+    meta.write_bytes(meta.read_bytes()[:500])
+    listed = http.get("/v1/wells/tj-damaged/models")
+    assert listed.status_code == 200, listed.text
+    damaged = {v["version"]: v["damaged"] for v in listed.json()["versions"]}
+    assert damaged["v0002"] is None and "meta.json is not JSON" in damaged["v0001"]
+    refused = http.post("/v1/wells/tj-damaged/models/v0001/activate")
+    assert refused.status_code == 409, refused.text
+    assert refused.json()["error"]["code"] == "model_invalid" and refused.json()["error"]["field"] == "version"
+    assert http.get("/v1/wells/tj-damaged/models").json()["active"] == "v0002"
+    card = measured_cards(well_from_dict(_well()), ["normal"])[0]
+    assert http.post("/v1/wells/tj-damaged/cards", json=card).json()["model"] == "v0002"
+    assert _trained(http, "tj-damaged")["version"] == "v0003"
+
+
 def test_a_retried_training_does_not_store_a_second_version(http, worker, redis_server):
     """A worker that dies after its job stored and activated the model leaves the job started; RQ
     enqueues the same job again (as ``Job.retry`` does). The second run stores nothing new."""
