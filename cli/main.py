@@ -27,12 +27,50 @@ class UsageError(Exception):
     """A mistake in what the user asked for; reported as one line, exit status 2."""
 
 
+def _seed(text: str) -> int:
+    """An argparse type: a random seed, a whole number 0 or more (numpy's generators take no other)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, not {value}")
+    return value
+
+
+def _port(text: str) -> int:
+    """An argparse type: a TCP port, 1 to 65535 (the operating system would take 99999 as 34463)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must lie in 1..65535, not {value}")
+    return value
+
+
+def settings():
+    """The service's settings from the environment (and .env), or the settings that are wrong, as
+    one line: the variables are the fields' names in capitals."""
+    from pydantic import ValidationError
+
+    from service.settings import get_settings
+
+    try:
+        return get_settings()
+    except ValidationError as exc:
+        wrong = "; ".join(f"{'.'.join(map(str, e['loc'])).upper() or 'settings'}: {e['msg']}" for e in exc.errors())
+        raise UsageError(f"bad settings: {wrong}") from None
+
+
 def load_well(path: str):
     """Read and validate a well JSON file."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise UsageError(f"cannot read well file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"{path}: not a text file (not UTF-8)") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -108,26 +146,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from service.settings import get_settings
-
     from .serve import serve
 
-    settings = get_settings()
-    workers = settings.workers if args.workers is None else args.workers
+    config = settings()
+    workers = config.workers if args.workers is None else args.workers
     if workers < 0:
         raise UsageError("--workers: must be 0 or more")
-    return serve(args.host or settings.host, args.port or settings.port, workers, settings)
+    return serve(args.host or config.host, args.port or config.port, workers, config)
 
 
 def cmd_api(args: argparse.Namespace) -> int:
-    from service.settings import get_settings
-
     from .serve import api_command
 
-    settings = get_settings()
+    config = settings()
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers: must be 1 or more")
-    command = api_command(args.host or settings.host, args.port or settings.port, settings, args.workers,
+    command = api_command(args.host or config.host, args.port or config.port, config, args.workers,
                           args.timeout_graceful_shutdown)
     sys.stdout.flush()
     os.execv(command[0], command)  # this process becomes uvicorn: one pid for a supervisor to signal
@@ -138,7 +172,6 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
     from modelstore import FLEET, FLEET_LOADS, ModelStore
     from rodpump.conditions import FIELD_PREVALENCE, FLEET_FAULT_RANGES
     from rodpump.dataset import FLEET_CALIBRATION_MEASUREMENT_ERROR, fleet_card_set, wells_card_set
-    from service.settings import get_settings
     from worker.training import train_and_store
 
     from .progress import ProgressBar
@@ -159,7 +192,7 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
                              args.seed + 104729, error=FLEET_CALIBRATION_MEASUREMENT_ERROR,
                              on_progress=lambda f: bar("simulating", 0.5 + 0.1 * f)) \
         if calibration_wells else None
-    store = ModelStore(args.out or get_settings().fleet_model_dir)
+    store = ModelStore(args.out or settings().fleet_model_dir)
     # the fleet model of cards that come alone (shape), and the one of cards that come with their
     # rod string and pump (FLEET_LOADS), from the same simulated cards
     models = {"shape": (FLEET, ("shape", "fd")), "loads": (FLEET_LOADS, ("shape_loads",))}
@@ -184,17 +217,25 @@ def cmd_train_fleet(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
-    from service.settings import get_settings
+    from redis import Redis
+    from redis.exceptions import ConnectionError as RedisConnectionError
+
     from worker.main import QUEUES, run_worker
 
-    settings = get_settings()
-    if not settings.redis_url:
+    config = settings()
+    if not config.redis_url:
         raise UsageError("REDIS_URL is not set")
     queues = [q.strip() for q in args.queues.split(",") if q.strip()]
     unknown = sorted(set(queues) - set(QUEUES))
     if unknown or not queues:
         raise UsageError(f"--queues: unknown queue(s) {', '.join(unknown) or '(none)'}; known: {', '.join(QUEUES)}")
-    run_worker(settings.redis_url, queues, settings.job_monitoring_interval_s, burst=args.burst)
+    try:
+        Redis.from_url(config.redis_url).ping()  # a wrong or unreachable REDIS_URL said once, plainly
+    except ValueError as exc:
+        raise UsageError(f"REDIS_URL: {exc}") from None
+    except RedisConnectionError as exc:
+        raise UsageError(f"REDIS_URL: cannot reach Redis ({exc})") from None
+    run_worker(config.redis_url, queues, config.job_monitoring_interval_s, burst=args.burst)
     return 0
 
 
@@ -205,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--well", required=True, help="well JSON file (keys carry units, e.g. stroke_length_m)")
     sim.add_argument("--condition", help=f"one of: {', '.join(CONDITION_IDS)}")
     sim.add_argument("--severity", type=float, default=0.5, help="0 mild .. 1 severe (default 0.5)")
-    sim.add_argument("--seed", type=int, default=0, help="random seed (sand impulses)")
+    sim.add_argument("--seed", type=_seed, default=0, help="random seed (sand impulses)")
     sim.add_argument("--points", type=int, default=200, help="samples per card (default 200)")
     sim.add_argument("--out", help="write the card as CSV")
     sim.add_argument("--plot", help="write a PNG of the card with the static load lines")
@@ -215,20 +256,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     srv = sub.add_parser("serve", help="run the whole stack: Redis (unless REDIS_URL), workers, API")
     srv.add_argument("--host", default=None, help="API address (default: HOST or 127.0.0.1)")
-    srv.add_argument("--port", type=int, default=None, help="API port (default: PORT or 8000)")
+    srv.add_argument("--port", type=_port, default=None, help="API port (default: PORT or 8000)")
     srv.add_argument("--workers", type=int, default=None, help="RQ worker processes (default: WORKERS or 2)")
     srv.set_defaults(handler=cmd_serve)
 
     api = sub.add_parser("api", help="run the API alone (uvicorn, with the settings' bounds on slow clients)")
     api.add_argument("--host", default=None, help="address (default: HOST or 127.0.0.1)")
-    api.add_argument("--port", type=int, default=None, help="port (default: PORT or 8000)")
+    api.add_argument("--port", type=_port, default=None, help="port (default: PORT or 8000)")
     api.add_argument("--workers", type=int, default=None, help="API processes (uvicorn's --workers; default one)")
     api.add_argument("--timeout-graceful-shutdown", type=int, default=None,
                      help="seconds requests in progress get at a stop (default: as long as they take)")
     api.set_defaults(handler=cmd_api)
 
     fleet = sub.add_parser("train-fleet", help="rebuild the fleet model (shape features, many random wells)")
-    fleet.add_argument("--seed", type=int, default=0)
+    fleet.add_argument("--seed", type=_seed, default=0)
     fleet.add_argument("--wells", type=int, default=64, help="random wells in the training set")
     fleet.add_argument("--per-condition", type=int, default=4, help="cards per condition per well")
     fleet.add_argument("--out", default=None, help="model store (default: the shipped models/ directory)")

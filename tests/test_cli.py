@@ -56,6 +56,39 @@ def test_errors_exit_2_with_one_line(args, message):
     assert "Traceback" not in run.stderr
 
 
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--well", WELL, "--condition", "normal", "--seed", "-1"], "--seed: must be 0 or more"),
+    (["train-fleet", "--seed", "-1"], "--seed: must be 0 or more"),
+    (["serve", "--port", "99999"], "--port: must lie in 1..65535"),
+    (["api", "--port", "0"], "--port: must lie in 1..65535"),
+])
+def test_out_of_range_arguments_exit_2_with_one_line(args, message):
+    run = rodpump(*args)
+    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
+@pytest.mark.parametrize("variable, value, message", [
+    ("PORT", "abc", "PORT: "), ("WORKERS", "-1", "WORKERS: "), ("API_KEYS", "garbage", "API_KEYS: "),
+])
+def test_bad_settings_are_named_in_one_line(tmp_path, variable, value, message):
+    import os
+
+    env = {**os.environ, variable: value, "VAR_DIR": str(tmp_path)}
+    run = subprocess.run([sys.executable, "-m", "cli", "serve"], capture_output=True, text=True, timeout=120,
+                         env=env, cwd=tmp_path)
+    assert run.returncode == 2 and "bad settings" in run.stderr and message in run.stderr, run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("url, message", [("notaurl", "REDIS_URL: "), ("redis://127.0.0.1:1/0", "cannot reach Redis")])
+def test_a_worker_with_a_wrong_redis_url_says_so_in_one_line(url, message):
+    import os
+
+    run = subprocess.run([sys.executable, "-m", "cli", "worker", "--burst"], capture_output=True, text=True,
+                         timeout=120, env={**os.environ, "REDIS_URL": url})
+    assert run.returncode == 2 and message in run.stderr and "Traceback" not in run.stderr, run.stderr
+
+
 def test_bad_well_file_names_the_field(tmp_path):
     bad = json.loads((EXAMPLES / "seed_well_01.json").read_text())
     bad["rod_string"][0]["material"] = "bamboo"
@@ -67,3 +100,6 @@ def test_bad_well_file_names_the_field(tmp_path):
     path.write_text("{not json")
     run = rodpump("simulate", "--well", str(path), "--condition", "normal")
     assert run.returncode == 2 and "not valid JSON" in run.stderr
+    path.write_bytes(b"\xff\xfe not text")
+    run = rodpump("simulate", "--well", str(path), "--condition", "normal")
+    assert run.returncode == 2 and "not UTF-8" in run.stderr and "Traceback" not in run.stderr
