@@ -23,6 +23,10 @@ from .settings import Settings
 from .timestamps import iso_utc
 
 QUEUES = ("train", "invert", "simulate")
+#: Why the service stopped or cancelled a job (its well deleted), kept beside it as long as a
+#: result: RQ's own record of a stopped job says only that it was stopped
+STOP_REASON = "rodpump:job:{}:stopped"
+STOP_REASON_TTL_S = 7 * 24 * 3600
 SERIALIZER = JSONSerializer  # every queue, registry and job fetch of the service; worker.main's too
 
 
@@ -103,4 +107,13 @@ def describe_job(job: Job) -> dict:
         body["result"] = job.return_value()
     elif status == "failed":
         body["error"] = _error(job)
+    elif status in ("stopped", "canceled"):
+        reason = job.connection.get(STOP_REASON.format(job.id))
+        body["error"] = {"type": "JobStopped", "message": reason.decode() if reason else f"the job was {status}"}
     return body
+
+
+def record_stop(redis: Redis, job_id: str, reason: str) -> None:
+    """Say why the service stops or cancels job ``job_id``, for its status to tell
+    (:func:`describe_job`)."""
+    redis.set(STOP_REASON.format(job_id), reason, ex=STOP_REASON_TTL_S)

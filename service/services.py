@@ -26,7 +26,7 @@ from rodpump.wells import StringAndPump, well_from_dict, well_to_dict
 from . import card_store, diagnosis, store
 from .batching import isolating_failures
 from .errors import ApiError, NotFound
-from .jobs import describe_job, enqueue, fetch_job, job_by_id
+from .jobs import describe_job, enqueue, fetch_job, job_by_id, record_stop
 from .schemas import SimulationRequest
 from .settings import Settings
 from .timestamps import iso_utc
@@ -212,8 +212,9 @@ def _delete_if(redis: Redis, key: str, value: str) -> None:
             pipe.execute()
 
 
-def stop_training(redis: Redis, well_id: str) -> None:
-    """Cancel the well's queued training job or stop its running one, and free its lock."""
+def stop_training(redis: Redis, well_id: str, reason: str = "its well was deleted") -> None:
+    """Cancel the well's queued training job or stop its running one, saying why (``reason``,
+    for the job's status), and free its lock."""
     from rq.command import send_stop_job_command  # noqa: PLC0415
     from rq.exceptions import InvalidJobOperation, NoSuchJobError  # noqa: PLC0415
     from rq.job import Job  # noqa: PLC0415
@@ -224,6 +225,8 @@ def stop_training(redis: Redis, well_id: str) -> None:
     try:
         job = Job.fetch(job_id.decode(), connection=redis)
         status = str(getattr(job.get_status(), "value", job.get_status()))
+        if status in ACTIVE_STATES:
+            record_stop(redis, job.id, f"stopped: {reason}")
         if status == "started":
             send_stop_job_command(redis, job.id)
         elif status in ACTIVE_STATES:

@@ -17,9 +17,10 @@ from rodpump.wells import well_from_dict, well_to_dict
 
 
 def report_progress(stage: str, fraction: float) -> None:
-    """Publish ``{"fraction", "stage"}`` on the running job (no-op outside a worker). The fraction
-    never goes back: a job retried after its worker died starts again from the beginning, and
-    its progress stays where the dead attempt had brought it until the retry passes it."""
+    """Publish ``{"fraction", "stage"}`` on the running job (no-op outside a worker). Within an
+    attempt the fraction never goes back (a stage may start its own count at 0). A job retried
+    after its worker died starts again from the beginning, and its progress with it: RQ puts the
+    job back as its worker last saved it, and ``retries_left`` says that it is a retry."""
     job = get_current_job()
     if job is None:
         return
