@@ -392,7 +392,8 @@ def _position_jumps(cards: MeasuredCards) -> np.ndarray:
         return np.zeros(x.size)
     before, after = np.r_[x[:1], x[:-1]], np.r_[x[1:], x[-1:]]
     first, last = cards.starts, cards.starts + cards.lengths - 1
-    before[first], after[last] = x[first + 1], x[last - 1]  # an end's only neighbour, on both sides
+    # an end's only neighbour, on both sides (a card of one sample is its own)
+    before[first], after[last] = x[np.minimum(first + 1, last)], x[np.maximum(last - 1, first)]
     return np.abs(x - 0.5 * (before + after))
 
 
