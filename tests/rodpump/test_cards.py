@@ -216,6 +216,14 @@ def test_a_spike_in_the_position_is_refused_and_named(field_cards, simulated):
     assert not any(measured_cards([c[2] for c in field_cards], [c[3] for c in field_cards])[1])
 
 
+def test_a_card_padded_down_to_one_sample_last_in_a_batch_is_refused_alone():
+    """The jump check reads each sample's neighbours within its own card: a card of one real
+    sample, last in the batch, has none past the end to read."""
+    lone_x, lone_f = np.r_[np.zeros(45), 3.0], np.r_[np.zeros(45), 5e4]
+    _, errors = measured_cards([POSITION, lone_x], [LOAD, lone_f])
+    assert errors[0] is None and "padding" in str(errors[1])
+
+
 def test_a_card_without_a_downstroke_is_refused():
     """A position that rises over all but a few samples and falls back in steps short of a spike
     is no pumping stroke."""
