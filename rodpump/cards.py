@@ -74,16 +74,16 @@ MAX_STROKE = 20.0  # [m] twice the longest long-stroke unit's (about 10 m): a wi
 #: [s] the shortest and longest stroke that sample times may span: 60 to 0.2 strokes a minute,
 #: beyond the 1 to 20 that rod pumps run at; outside it the times are in another unit
 STROKE_PERIOD = (1.0, 300.0)
-#: A sample farther than this share of its card's stroke from its neighbours (from the mean of the
-#: two inside the card, from the one at either end) is a spike: no polished rod jumps so (the
-#: development field's cards: at most 0.016 of the stroke, but for four garbled heavy-oil cards
-#: whose position steps by 0.6 of it once, 0.30 from the step's neighbours' mean).
+#: A sample farther than this share of its card's stroke from both its neighbours (from the one
+#: at either end of a card) is a spike: no polished rod jumps there and back (the development
+#: field's cards: at most 0.03 of the stroke). A step is not a spike: four garbled heavy-oil cards
+#: of the development set step by 0.6 of their stroke once, and are diagnosed as they come.
 MAX_POSITION_JUMP = 1 / 3
 #: Share of a card's samples from its lowest position to its highest (its upstroke), or back, that
 #: no pumping stroke goes below: a unit rises and falls over about half a stroke each (the
 #: development field's cards: 0.44 to 0.56, the garbled ones 0.9). A card without one of its
 #: halves has no downstroke (or upstroke) for its features to describe.
-MIN_STROKE_HALF = 0.05
+MIN_STROKE_HALF = 0.02
 #: A loop that encloses this share of its bounding box running counter-clockwise runs backwards
 #: in time. Forward field cards enclose 0.26-0.9 of it clockwise, their figure-eights (heavy oil,
 #: valves that barely open) and near-lines (parted rods, failed valves) a few hundredths either
@@ -272,7 +272,7 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
                                       f"({MAX_STROKE:.0f} m): check the position unit")
             elif spiked[k]:
                 spike = int(np.argmax(_position_jumps(MeasuredCards.from_arrays([x], [f]))))
-                errors[i] = CardError(f"position[{spike}]", "jumps more than a third of the stroke from the samples "
+                errors[i] = CardError(f"position[{spike}]", "lies more than a third of the stroke from both samples "
                                       "next to it: a spike, not the polished rod's motion")
             elif one_sided[k]:
                 errors[i] = CardError("position", f"rises from its lowest to its highest value in "
@@ -384,9 +384,9 @@ def _per_sample(factor, cards: list[int], lengths: np.ndarray):
 
 
 def _position_jumps(cards: MeasuredCards) -> np.ndarray:
-    """How far each sample's position lies from its neighbours' in its card [m], end to end: from
-    the mean of the two inside a card, from the one next to it at either end (a card need not
-    close: a partial stroke)."""
+    """How far each sample's position lies from the nearer of its neighbours in its card [m], end
+    to end (at either end of a card, from the one next to it: a card need not close, a partial
+    stroke): large only for a sample off both sides, a spike, not for a step."""
     x = cards.position
     if x.size < 2:
         return np.zeros(x.size)
@@ -394,7 +394,7 @@ def _position_jumps(cards: MeasuredCards) -> np.ndarray:
     first, last = cards.starts, cards.starts + cards.lengths - 1
     # an end's only neighbour, on both sides (a card of one sample is its own)
     before[first], after[last] = x[np.minimum(first + 1, last)], x[np.maximum(last - 1, first)]
-    return np.abs(x - 0.5 * (before + after))
+    return np.minimum(np.abs(x - before), np.abs(x - after))
 
 
 def _time_error(time: np.ndarray) -> CardError | None:

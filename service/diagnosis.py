@@ -183,6 +183,14 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
         else:
             loads = {name: np.array([models[k].meta["static_loads"][name] for k in rows]) for name in static_names}
         features = card_features(feature_set, cards.position[rows], cards.load[rows], **loads)
+        # a card the intake's checks let through whose shape still has no finite description is
+        # refused, not answered with NaN probabilities (and stored so)
+        finite = np.isfinite(features).all(axis=1)
+        for j in np.flatnonzero(~finite).tolist():
+            out[rows[j]] = ApiError(422, "invalid_card", "position: the card's shape cannot be described (a "
+                                    "degenerate stroke): its features are not finite numbers", "position")
+        keep = np.flatnonzero(finite)
+        rows, features = [rows[j] for j in keep], features[keep]
         for members in _groups([id(models[k]) for k in rows]).values():
             model = models[rows[members[0]]]
             try:

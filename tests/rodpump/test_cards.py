@@ -224,11 +224,13 @@ def test_a_card_padded_down_to_one_sample_last_in_a_batch_is_refused_alone():
     assert errors[0] is None and "padding" in str(errors[1])
 
 
-def test_a_card_without_a_downstroke_is_refused():
-    """A position that rises over all but a few samples and falls back in steps short of a spike
-    is no pumping stroke."""
-    rising = np.r_[np.linspace(0.0, 5.0, N - 4), 3.9, 2.8, 1.7, 0.6]
-    error = measured_cards([rising], [LOAD])[1][0]
+def test_a_card_without_an_upstroke_is_refused():
+    """A position that falls over all but a few of its samples and rises back in steps short of a
+    spike is no pumping stroke: its features would have no upstroke to describe."""
+    n = 400
+    falling = np.r_[0.0, 1.25, 2.5, 3.75, np.linspace(5.0, 0.02, n - 4)]
+    load = 40e3 + 20e3 * np.sin(2 * np.pi * np.arange(n) / n)
+    error = measured_cards([falling], [load])[1][0]
     assert error is not None and error.field == "position" and "not one pumping stroke" in str(error)
 
 

@@ -446,6 +446,19 @@ def test_an_unservable_model_answers_its_own_cards_only(tmp_path):
     assert np.isclose(sum(out[1][1].values()), 1.0, atol=1e-3)
 
 
+def test_a_card_whose_shape_has_no_finite_description_is_refused_not_answered_with_nan(tmp_path):
+    """The intake refuses the cards it knows to be degenerate (a spike, no downstroke); one that
+    gets through all the same is refused by the diagnosis (422 naming the position), never
+    answered with NaN probabilities; the card beside it is answered as ever."""
+    fleet = ModelRegistry(tmp_path, FLEET_DIR).fleet()
+    r = simulate_conditions(load_example("seed_well_01"), ["normal", "normal"], 0.6, points=200)
+    position = r.position.copy()
+    position[0, -1] = position[0].max() + 0.01  # its top at its last sample: no downstroke at all
+    out = classify([fleet, fleet], _Cards(position, r.load))
+    assert isinstance(out[0], ApiError) and (out[0].status, out[0].code, out[0].field) == (422, "invalid_card", "position")
+    assert not isinstance(out[1], ApiError) and np.isfinite(list(out[1].probabilities.values())).all()
+
+
 class _RoundTrips(Redis):
     """A real Redis client that counts its round trips (commands and pipelines sent)."""
 
