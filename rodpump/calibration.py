@@ -43,7 +43,7 @@ import numpy as np
 
 from .analysis import downhole_card
 from .card_statistics import ripple
-from .cards import measured_cards, prepare_cards
+from .cards import measured_cards, prepare_cards, sampled_period
 from .conditions import fault_parameters
 from .dataset import MODEL_MISFIT_BAND
 from .inversion import card_difference, parabola_minimum
@@ -93,8 +93,7 @@ def stroke_period(cards: Sequence[Mapping], registered_period: float) -> tuple[f
     for card in cards:
         t = card.get("time_s")
         if t is not None and len(t) > 2:
-            t = np.sort(np.asarray(t, dtype=float))
-            spans.append(t[-1] - t[0] + np.median(np.diff(t)))
+            spans.append(sampled_period(np.sort(np.asarray(t, dtype=float))))
     if spans:
         return float(np.median(spans)), "time_s"
     stamps = np.sort([c["measured_at_epoch"] for c in cards if c.get("measured_at_epoch") is not None])

@@ -397,6 +397,12 @@ def _position_jumps(cards: MeasuredCards) -> np.ndarray:
     return np.minimum(np.abs(x - before), np.abs(x - after))
 
 
+def sampled_period(time: np.ndarray) -> float:
+    """The stroke [s] that a card's increasing sample ``time`` [s] spans: its first to its last
+    sample and one more step (the one back to the first sample of the next stroke)."""
+    return float(time[-1] - time[0] + np.median(np.diff(time)))
+
+
 def _time_error(time: np.ndarray) -> CardError | None:
     bad = np.flatnonzero(~np.isfinite(time))
     if bad.size:
@@ -404,7 +410,7 @@ def _time_error(time: np.ndarray) -> CardError | None:
     step = np.diff(time)
     if np.any(step <= 0):
         return CardError(f"time[{int(np.argmax(step <= 0)) + 1}]", "sample times must increase")
-    period = time[-1] - time[0] + np.median(step)
+    period = sampled_period(time)
     if not STROKE_PERIOD[0] <= period <= STROKE_PERIOD[1]:
         return CardError("time", f"spans a stroke of {period:.4g} s; a pumping stroke takes {STROKE_PERIOD[0]:.0f} to "
                          f"{STROKE_PERIOD[1]:.0f} s: check that the times are in seconds")
@@ -510,15 +516,19 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
 
 
 def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None,
-                   static_load_max: float | np.ndarray | None = None) -> list[list[str]]:
+                   static_load_max: float | np.ndarray | None = None,
+                   period: float | np.ndarray | None = None) -> list[list[str]]:
     """Flags for usable but suspicious cards: first what :func:`measured_cards` put right
     (``padded``, ``position_inverted``, ``reversed``, ``counter_clockwise``: see there), then
     ``few_points`` (< 100: a computed downhole card distorts), ``not_closed`` (end far from
     start), ``stroke_mismatch`` (more than 15 % off the well's stroke),
     ``load_offset_suspected`` (loads shifted: see below), ``load_scale_suspected`` (loads in
-    another unit than declared). ``stroke_length`` [m] and ``static_load_max`` [N] (the well's
-    F_smax = W_rf + Fo): the well's, one for all cards or one per card (None, 0 or NaN where
-    none is known: such cards are not flagged by the checks that need them).
+    another unit than declared), ``rate_mismatch`` (a card whose sample times span a stroke more
+    than 15 % off the well's ``period``: the registered stroke rate is not the one pumped, and a
+    model trained at it reads the card at another speed; retraining calibrates on the cards'
+    own). ``stroke_length`` [m], ``static_load_max`` [N] (the well's F_smax = W_rf + Fo) and
+    ``period`` [s]: the well's, one for all cards or one per card (None, 0 or NaN where none is
+    known: such cards are not flagged by the checks that need them).
 
     The load checks against the well rest on what any pumping card does. On the downstroke the
     rods carry their buoyant weight less dynamics and friction, so a card's lowest load stays
@@ -551,6 +561,9 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     # NaN (a card of no known well) fails the comparisons: not flagged
     heavy = (low_f > 1.5 * static_max) | (high_f > 4 * static_max)
     scaled = (heavy & (span_f > 1.5 * static_max)) | (high_f < static_max / 300)
+    registered = np.broadcast_to(np.asarray(np.nan if period is None else period, dtype=float), n.shape)
+    pumped = np.array([np.nan if t is None else sampled_period(t) for t in cards.time]) \
+        if any(t is not None for t in cards.time) else np.full(n.shape, np.nan)
     flags = {name: raised for name, raised in cards.corrections.items() if raised.any()}
     flags.update({
         "few_points": n < 100,
@@ -558,6 +571,7 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
         "stroke_mismatch": np.abs(span_x / stroke - 1) > 0.15,
         "load_offset_suspected": (low_f < 0) | (heavy & ~scaled),
         "load_scale_suspected": scaled,
+        "rate_mismatch": np.abs(pumped / np.where(registered > 0, registered, np.nan) - 1) > 0.15,
     })
     qualities: list[list[str]] = [[] for _ in range(len(n))]
     for name, raised in flags.items():  # flags are rare: visit the cards that have one
@@ -566,12 +580,12 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     return qualities
 
 
-def card_quality(position, load, stroke_length=None, static_load_max=None, time=None) -> list[str]:
+def card_quality(position, load, stroke_length=None, static_load_max=None, time=None, period=None) -> list[str]:
     """:func:`card_qualities` of one card ``position`` [m], ``load`` [N], ``time`` [s] as
     :func:`measured_cards` takes it in (raising its :class:`CardError` for an unusable card);
-    ``stroke_length`` [m], ``static_load_max`` [N]."""
+    ``stroke_length`` [m], ``static_load_max`` [N], ``period`` [s]."""
     cards, (error,) = measured_cards([np.asarray(position, float)], [np.asarray(load, float)],
                                      [None if time is None else np.asarray(time, float)])
     if error is not None:
         raise error
-    return card_qualities(cards, stroke_length, static_load_max)[0]
+    return card_qualities(cards, stroke_length, static_load_max, period)[0]

@@ -78,10 +78,10 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
         stamp = cards[k].measured_at or received[k]
         stamps.append(stamp.replace(tzinfo=timezone.utc) if stamp.tzinfo is None else stamp)
     usable_wells = [well_ids[k] for k in usable]
-    # each well's stroke [m] and F_smax [N] (rods' buoyant weight + fluid load), once per well
-    known = {w: (wells[w].stroke_length, wells[w].buoyant_rod_weight + wells[w].fluid_load)
+    # each well's stroke [m], F_smax [N] (rods' buoyant weight + fluid load) and period [s], once per well
+    known = {w: (wells[w].stroke_length, wells[w].buoyant_rod_weight + wells[w].fluid_load, wells[w].period)
              for w in dict.fromkeys(usable_wells) if w is not None}
-    strokes, static_max = np.array([known.get(w, (np.nan, np.nan)) for w in usable_wells]).reshape(-1, 2).T
+    strokes, static_max, periods = np.array([known.get(w, (np.nan,) * 3) for w in usable_wells]).reshape(-1, 3).T
     strings = {w: _string_loads(string_and_pump(wells[w])) for w in dict.fromkeys(usable_wells) if w is not None}
     described_loads = np.array([strings[w] if w is not None else _string_loads(described[k] if described else None)
                                 for k, w in zip(usable, usable_wells)]).reshape(-1, 2)
@@ -93,7 +93,7 @@ def check_cards(cards: list, well_ids: list[str | None], wells: dict, received: 
     checked = CheckedCards(
         card_ids=[cards[k].card_id or next(new_ids) for k in usable], well_ids=usable_wells, measured=measured,
         measured_at=stamps, received=[received[k] for k in usable], position=position, load=load,
-        quality=card_qualities(measured, strokes, static_max) if usable else [],
+        quality=card_qualities(measured, strokes, static_max, periods) if usable else [],
         digests=[card_digest(cards[k]) if cards[k].card_id else None for k in usable],
         described_loads=described_loads,
     )

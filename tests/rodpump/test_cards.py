@@ -74,6 +74,12 @@ def test_quality_flags():
     assert "stroke_mismatch" in card_quality(POSITION, LOAD, 8.0)
     assert "load_offset_suspected" in card_quality(POSITION, LOAD - 50e3, 5.0)
     assert "not_closed" in card_quality(POSITION[:120], LOAD[:120], 5.0)
+    # a 12 s stroke by its sample times: as the well's 12 s, or 20 % slower than its 10 s
+    timed = np.arange(N) * 12.0 / N
+    assert card_quality(POSITION, LOAD, 5.0, time=timed, period=12.0) == []
+    assert card_quality(POSITION, LOAD, 5.0, time=timed, period=13.5) == []  # within 15 %
+    assert card_quality(POSITION, LOAD, 5.0, time=timed, period=10.0) == ["rate_mismatch"]
+    assert card_quality(POSITION, LOAD, 5.0, period=10.0) == []  # no times: nothing to compare
 
 
 def _ragged_cards():

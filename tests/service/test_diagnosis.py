@@ -79,6 +79,10 @@ def test_field_units_and_sample_times(http, trained):
     body = http.post(f"/v1/wells/{WELL_ID}/cards", json=field).json()
     assert body["condition"] == "standing_valve_failure"
     assert body["measured_at"] == "2026-12-01T10:00:00.000Z"  # the service's one format (service.timestamps)
+    assert "rate_mismatch" not in body["quality"]
+    # the same card at half the registered rate: its times say the well pumps slower than registered
+    slow = {**field, "time": (np.arange(n) * 2 * well.period / n).tolist(), "measured_at": "2026-12-01T10:01:00Z"}
+    assert "rate_mismatch" in http.post(f"/v1/wells/{WELL_ID}/cards", json=slow).json()["quality"]
 
 
 def test_card_id_is_idempotent_and_history_is_kept(http, trained):
