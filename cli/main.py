@@ -27,26 +27,24 @@ class UsageError(Exception):
     """A mistake in what the user asked for; reported as one line, exit status 2."""
 
 
-def _seed(text: str) -> int:
-    """An argparse type: a random seed, a whole number 0 or more (numpy's generators take no other)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, not {value}")
-    return value
+def _whole_number(low: int, high: int | None = None):
+    """An argparse type: a whole number from ``low`` to ``high`` (None: no top)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if high is None and value < low:
+            raise argparse.ArgumentTypeError(f"must be {low} or more, not {value}")
+        if high is not None and not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must lie in {low}..{high}, not {value}")
+        return value
+
+    return parse
 
 
-def _port(text: str) -> int:
-    """An argparse type: a TCP port, 1 to 65535 (the operating system would take 99999 as 34463)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"must lie in 1..65535, not {value}")
-    return value
+_seed = _whole_number(0)  # numpy's generators take no seed below 0
+_port = _whole_number(1, 65535)  # the operating system would take 99999 as 34463
 
 
 def settings():

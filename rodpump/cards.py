@@ -242,7 +242,8 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
         constant_f = span_f <= 0
         absurd = largest_f > MAX_LOAD
         too_long = span_x > MAX_STROKE
-        spiked = cards.segment_max(_position_jumps(cards)) > MAX_POSITION_JUMP * span_x
+        jumps = _position_jumps(cards)
+        spiked = cards.segment_max(jumps) > MAX_POSITION_JUMP * span_x
         # each card's share of samples from its lowest position to its highest, cyclically
         rise = ((cards.segment_argmin(-cards.position, -high_x) - cards.segment_argmin(cards.position, low_x))
                 % cards.lengths) / cards.lengths
@@ -271,7 +272,7 @@ def measured_cards(positions, loads, times=None, position_factor=1.0, load_facto
                 errors[i] = CardError("position", f"spans {span_x[k]:.4g} m, beyond any pumping unit's stroke "
                                       f"({MAX_STROKE:.0f} m): check the position unit")
             elif spiked[k]:
-                spike = int(np.argmax(_position_jumps(MeasuredCards.from_arrays([x], [f]))))
+                spike = int(np.argmax(jumps[cards.starts[k]:cards.starts[k] + cards.lengths[k]]))
                 errors[i] = CardError(f"position[{spike}]", "lies more than a third of the stroke from both samples "
                                       "next to it: a spike, not the polished rod's motion")
             elif one_sided[k]:

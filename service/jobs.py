@@ -23,10 +23,9 @@ from .settings import Settings
 from .timestamps import iso_utc
 
 QUEUES = ("train", "invert", "simulate")
-#: Why the service stopped or cancelled a job (its well deleted), kept beside it as long as a
-#: result: RQ's own record of a stopped job says only that it was stopped
+#: Why the service stopped or cancelled a job (its well deleted), kept beside it as long as its
+#: result would be (RESULT_TTL_S): RQ's own record of a stopped job says only that it was stopped
 STOP_REASON = "rodpump:job:{}:stopped"
-STOP_REASON_TTL_S = 7 * 24 * 3600
 SERIALIZER = JSONSerializer  # every queue, registry and job fetch of the service; worker.main's too
 
 
@@ -113,7 +112,7 @@ def describe_job(job: Job) -> dict:
     return body
 
 
-def record_stop(redis: Redis, job_id: str, reason: str) -> None:
+def record_stop(redis: Redis, job_id: str, reason: str, ttl: int) -> None:
     """Say why the service stops or cancels job ``job_id``, for its status to tell
-    (:func:`describe_job`)."""
-    redis.set(STOP_REASON.format(job_id), reason, ex=STOP_REASON_TTL_S)
+    (:func:`describe_job`), for ``ttl`` [s]."""
+    redis.set(STOP_REASON.format(job_id), reason, ex=ttl)

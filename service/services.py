@@ -72,13 +72,13 @@ def list_wells(redis: Redis, offset: int, limit: int) -> dict:
     return {"items": [_out(w) for w in wells], "total": total, "offset": offset, "limit": limit}
 
 
-def delete_well(redis: Redis, registry, well_id: str) -> None:
+def delete_well(redis: Redis, registry, settings: Settings, well_id: str) -> None:
     """Remove a well with its cards and its models. The well goes first, so that cards posted
     meanwhile are refused (404) rather than stored; a training running for it is stopped (and
     could not activate its version anyway: its well is gone)."""
     if not store.delete_well(redis, well_id):
         raise NotFound("well", well_id)
-    stop_training(redis, well_id)
+    stop_training(redis, well_id, settings.result_ttl_s)
     card_store.delete_all(redis, well_id)
     registry.store.delete(well_id)
     registry.forget(well_id)
@@ -212,9 +212,9 @@ def _delete_if(redis: Redis, key: str, value: str) -> None:
             pipe.execute()
 
 
-def stop_training(redis: Redis, well_id: str, reason: str = "its well was deleted") -> None:
-    """Cancel the well's queued training job or stop its running one, saying why (``reason``,
-    for the job's status), and free its lock."""
+def stop_training(redis: Redis, well_id: str, reason_ttl: int) -> None:
+    """Cancel the well's queued training job or stop its running one, saying why in its status
+    for ``reason_ttl`` [s] (its well was deleted), and free its lock."""
     from rq.command import send_stop_job_command  # noqa: PLC0415
     from rq.exceptions import InvalidJobOperation, NoSuchJobError  # noqa: PLC0415
     from rq.job import Job  # noqa: PLC0415
@@ -226,7 +226,7 @@ def stop_training(redis: Redis, well_id: str, reason: str = "its well was delete
         job = Job.fetch(job_id.decode(), connection=redis)
         status = str(getattr(job.get_status(), "value", job.get_status()))
         if status in ACTIVE_STATES:
-            record_stop(redis, job.id, f"stopped: {reason}")
+            record_stop(redis, job.id, "stopped: its well was deleted", reason_ttl)
         if status == "started":
             send_stop_job_command(redis, job.id)
         elif status in ACTIVE_STATES:

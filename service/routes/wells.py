@@ -4,7 +4,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Request, Response
 
-from ..deps import AdminAccess, Limit, Offset, OperatorAccess, ReadAccess, RedisDep, WellId
+from ..deps import AdminAccess, Limit, Offset, OperatorAccess, ReadAccess, RedisDep, SettingsDep, WellId
 from ..examples import WELL_EXAMPLES
 from ..openapi import errors
 from ..schemas import WellOut, WellPage
@@ -42,10 +42,11 @@ def get_well(well_id: WellId, redis: RedisDep, _: ReadAccess) -> dict:
 
 @router.delete("/{well_id}", status_code=204, response_class=Response,
                 responses=errors(401, 403, 404, 422, 503))
-def remove_well(well_id: WellId, request: Request, redis: RedisDep, _: OperatorAccess) -> Response:
+def remove_well(well_id: WellId, request: Request, redis: RedisDep, settings: SettingsDep,
+                _: OperatorAccess) -> Response:
     """Remove a well (a decommissioned one) with its card history and its models; its running
     training is stopped. 404 for a well not registered."""
-    delete_well(redis, request.app.state.registry, well_id)
+    delete_well(redis, request.app.state.registry, settings, well_id)
     return Response(status_code=204)
 
 
