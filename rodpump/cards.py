@@ -456,8 +456,7 @@ def prepare_cards(cards: MeasuredCards, points: int = 200) -> tuple[np.ndarray, 
     phase = (np.arange(cards.position.size) - np.repeat(starts, n)) / np.repeat(n, n)
     for i, t in enumerate(cards.time):
         if t is not None:
-            step = np.median(np.diff(t))
-            phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / (t[-1] - t[0] + step)
+            phase[starts[i]:starts[i] + n[i]] = (t - t[0]) / sampled_period(t)
     start = phase[starts + cards.segment_argmin(cards.position, cards.position_bounds[0])]
     target = start[:, None] + np.arange(points) / points
     target -= target >= 1.0  # modulo 1, exactly (x - 1 is exact for 1 <= x < 2), without fmod's cost
