@@ -25,7 +25,7 @@ import numpy as np
 
 from .solver import taper_nodes, viscous_damping_coefficient
 from .survey import ElementBend, element_bend, hanging_tension, is_deviated, side_force, true_vertical_depth
-from .wells import GRAVITY, Well
+from .wells import Well
 
 HARMONICS = 30  # Fourier harmonics carried down the string (higher ones are noise at the pump)
 DRAG_SEGMENTS = 32  # segments over which a deviated string's drag is taken out, at their ends
@@ -141,8 +141,7 @@ def _string_segments(well: Well, segments: int) -> _StringSegments:
     per_taper = taper_nodes(well, segments)
     taper = np.repeat(np.arange(len(well.rods)), per_taper)
     length = np.array([well.rods[t].length / per_taper[t] for t in taper])
-    weight_per_length = np.array([(well.rods[t].density - well.fluid.density) * well.rods[t].area * GRAVITY
-                                  for t in taper])
+    weight_per_length = np.array([well.rods[t].buoyant_weight_per_length(well.fluid.density) for t in taper])
     ends = np.concatenate([[0.0], np.cumsum(length)])
     vertical = np.diff(true_vertical_depth(well.survey, ends))
 
@@ -228,7 +227,7 @@ def _string_transfer(well: Well, harmonics: int, period: float, viscosity: float
         ch, upper, lower = _taper_transfer(taper, damping, taper.length, omega)  # [[ch, upper], [lower, ch]]
         m00, m01, m10, m11 = (ch * m00 + upper * m10, ch * m01 + upper * m11,
                               lower * m00 + ch * m10, lower * m01 + ch * m11)
-        buoyant = (taper.density - well.fluid.density) * taper.area * GRAVITY * taper.length
+        buoyant = taper.buoyant_weight_per_length(well.fluid.density) * taper.length
         # the taper stretches under the load at its top less half its own buoyant weight
         compliance += taper.length / EA
         stretch += (weight + buoyant / 2) * taper.length / EA

@@ -97,6 +97,7 @@ class Inversion:
     pumping_hours_per_day: float = HOURS_PER_DAY  # [h/d]
     pumping_hours_source: str = "default"  # "well" (its pumping_hours_per_day), "cards" (its card stream) or "default" (24 h)
     water_cut: float | None = None  # [-] the well's, for the daily oil and water rates
+    converged: bool | None = None  # the best fit at periodic steady state (None: nothing simulated)
 
     @property
     def daily_liquid_rate(self) -> float:
@@ -130,6 +131,7 @@ class Inversion:
             "load_gain": self.load_gain,
             "load_offset_n": self.load_offset,
             "fit_error": self.fit_error,
+            "converged": self.converged,
             "best_fit_card": None if self.best_fit_position is None else {
                 "position_m": np.round(self.best_fit_position, 4).tolist(),
                 "load_n": np.round(self.best_fit_load, 1).tolist()},
@@ -354,6 +356,7 @@ def invert(well: Well, position, load, condition: str, time_s=None,
         stroke_period=period, stroke_period_source=period_source,
         load_gain=float(gain[0]), load_offset=float(offset[0]),
         pumping_hours_per_day=hours, pumping_hours_source=hours_source, water_cut=well.fluid.water_cut,
+        converged=bool(final.converged[0]),
         reason=f"fitted as a {BY_ID[FITTED_AS[condition]].name} pump's card, at the plunger stroke the card gives"
         if condition in FITTED_AS else None,
     )

@@ -3,9 +3,10 @@
 The rod string obeys the damped wave equation in effective-force form (seed Eq. 1; Gibbs 1963,
 SPE-588-PA; Everitt & Jennings 1992, SPE-18189-PA)::
 
-    rho A u_tt = d/dx(E A u_x) + (rho - rho_f) A g - c rho A u_t
+    rho A u_tt = d/dx(E A u_x) + rho A g (1 - rho_f / rho_s) - c rho A u_t
 
-with x and u measured downwards from the polished rod. It is discretised on a lumped-mass grid
+(rho the rod's density with its couplings, rho_s its material's: the buoyant weight, physics.md's
+(rho - rho_f) A g where the two are one) with x and u measured downwards from the polished rod. It is discretised on a lumped-mass grid
 (segment tension ``EA (u_{i+1} - u_i) / dx``, node mass and buoyant weight half of each
 neighbouring segment), explicit central differences in time, damping at the central velocity.
 Each taper gets its own dx so that it runs near CFL 1 (``a dt / dx <= 1``).
@@ -40,12 +41,13 @@ from typing import Callable
 import numpy as np
 
 from .conditions import FaultParameters, fault_parameters
+from .fluids import STANDARD_PRESSURE
 from .kinematics import measured_position, polished_rod_position
 from .survey import ElementBend, element_bend, hanging_tension, is_deviated, side_force, true_vertical_depth
-from .wells import GRAVITY, Well
+from .wells import GRAVITY, Well, buoyant_weight_per_length
 
 POLYTROPIC_EXPONENT = 1.2  # kappa of seed Eq. 12 (between isothermal 1.0 and adiabatic 1.3)
-MINIMUM_GAS_PRESSURE = 1e4  # [Pa] floor for gas-law divisions (vapour pressure order)
+MINIMUM_GAS_PRESSURE = 1e4  # [Pa, absolute] floor for gas-law divisions (vapour pressure order)
 OUT_OF_BARREL_LEAK = 10.0  # leak ratio per unit of (l_p / seal length - 1) out of the barrel (Eq. 16-17)
 
 
@@ -145,8 +147,16 @@ def plunger_slippage_coefficient(plunger_diameter, clearance, plunger_length, vi
     return np.pi * plunger_diameter * delta**3 / (12 * np.asarray(viscosity) * plunger_length)
 
 
-VAPOUR_PRESSURE = 2e4  # [Pa] a pounding barrel's void: water's vapour pressure near 60 C
+def gas_pressure(pressure):
+    """Absolute pressure [Pa] of the chamber's free gas at the gauge ``pressure`` [Pa] the well's
+    pressures are registered in: the gas law (seed Eq. 12) holds on absolute pressure. Floored at
+    :data:`MINIMUM_GAS_PRESSURE`, as a barrel below its vapour pressure boils rather than expands."""
+    return np.maximum(np.asarray(pressure) + STANDARD_PRESSURE, MINIMUM_GAS_PRESSURE)
+
+
+VAPOUR_PRESSURE = 2e4  # [Pa, absolute] a pounding barrel's void: water's vapour pressure near 60 C
 POUNDING_SUBMERGENCE = 10.0  # [m] liquid over the intake of a pumped-off, pounding well
+MINIMUM_LIFT_SHARE = 0.1  # [-] of a well's own lift p_d - p_s that a perturbed fluid level leaves
 VALVE_DISCHARGE_COEFFICIENT = 0.6  # sharp-edged orifice (Idelchik, Handbook of Hydraulic Resistance)
 
 
@@ -217,7 +227,9 @@ def _operating_point(well: Well, f: FaultParameters, pert: Perturbation) -> _Ope
     # lower (a well registered pumped off pounds at its registered intake pressure).
     pumped_off = well.casing_pressure + rho_f * GRAVITY * POUNDING_SUBMERGENCE
     p_s = np.where(np.isnan(f.liquid_supply), p_s, np.minimum(p_s, pumped_off))
-    p_s = np.minimum(p_s, 0.9 * p_d_full)
+    # A perturbed fluid level may rise past what lifts anything: keep a share of the well's own
+    # lift (the registered point itself is never moved: its intake is below its discharge).
+    p_s = np.minimum(p_s, p_d_full - MINIMUM_LIFT_SHARE * (well.discharge_pressure - well.pump_intake_pressure))
     fluid_load = A_p * (p_d_full - p_s)
     # Tubing leak (seed Eq. 23): the tubing at the hole equalises with the annulus; the hole
     # above the fluid level costs rho g L_tl plus the tubing-head/casing difference.
@@ -278,6 +290,7 @@ def _rod_grid(well: Well, f: FaultParameters, pert: Perturbation, op: _Operating
     seg_taper = np.repeat(np.arange(len(well.rods)), n_taper)
     E = np.array([t.youngs_modulus for t in well.rods])[seg_taper][:, None]
     rho = np.array([t.density for t in well.rods])[seg_taper][:, None]
+    rho_solid = np.array([t.solid_density or t.density for t in well.rods])[seg_taper][:, None]
     area = np.array([t.area for t in well.rods])[seg_taper][:, None]
     length = np.array([t.length for t in well.rods])[seg_taper][:, None]
     dx = length / n_taper[seg_taper][:, None] * pert.pump_depth[None, :]  # (M, B)
@@ -307,8 +320,9 @@ def _rod_grid(well: Well, f: FaultParameters, pert: Perturbation, op: _Operating
         vertical = np.diff(true_vertical_depth(well.survey, node_depth), axis=0) * pert.pump_depth[None, :]
     else:
         vertical = dx
+    weight_per_length = buoyant_weight_per_length(rho, area, rho_f[None, :], rho_solid)  # [N/m] (M, B)
     seg_mass = np.where(active, rho * area * dx, 0.0)
-    seg_weight = np.where(active, (rho - rho_f[None, :]) * area * GRAVITY * vertical, 0.0)
+    seg_weight = np.where(active, weight_per_length * vertical, 0.0)
     k_seg = np.where(active, E * area / dx, 0.0)
     node_mass = np.zeros((M + 1, B))
     node_mass[:-1] += 0.5 * seg_mass
@@ -325,11 +339,11 @@ def _rod_grid(well: Well, f: FaultParameters, pert: Perturbation, op: _Operating
         D1 = (1 - gamma) / (1 + gamma)
         D2 = np.where(node_mass > 0, dt[None, :] ** 2 / (node_mass * (1 + gamma)), 0.0)
     G = D2 * node_weight
-    full_weight = np.sum((rho - rho_f[None, :]) * area * GRAVITY * vertical, axis=0)
+    full_weight = np.sum(weight_per_length * vertical, axis=0)
 
     contact = None
     if deviated:
-        path_weight = np.where(active, (rho - rho_f[None, :]) * area * GRAVITY * dx, 0.0)
+        path_weight = np.where(active, weight_per_length * dx, 0.0)
         node_path_weight = np.zeros((M + 1, B))
         node_path_weight[:-1] += 0.5 * path_weight
         node_path_weight[1:] += 0.5 * path_weight
@@ -424,13 +438,15 @@ def _pump_chamber(well: Well, f: FaultParameters, op: _OperatingPoint, dt: np.nd
     locked = ~np.isnan(f.gas_lock_margin)
     if np.any(locked):
         # Gas lock: the chamber's gas alone keeps p_s < p_c < p_d over the whole stroke:
-        # V_g0 > V_sw r / (1 - r), r = (p_s / p_d)^(1/kappa); the clearance is sized with a margin
-        # and the pressure starts in the middle (log scale) of the range it will sweep.
-        r = (np.maximum(p_s, MINIMUM_GAS_PRESSURE) / p_d) ** (1 / kappa)
+        # V_g0 > V_sw r / (1 - r), r = (p_s / p_d)^(1/kappa) (absolute pressures); the clearance is
+        # sized with a margin and the pressure starts in the middle (log scale) of the range it
+        # will sweep.
+        r = (gas_pressure(p_s) / gas_pressure(p_d)) ** (1 / kappa)
         gas0 = np.nan_to_num(f.gas_lock_margin) * swept * r / (1 - r)
         clearance_volume = np.where(locked, gas0 / np.maximum(phi, 0.05), clearance_volume)
         sweep = ((gas0 + swept) / np.where(locked, gas0, 1.0)) ** kappa
-        p = np.where(locked, np.sqrt(p_d * np.maximum(p_s, MINIMUM_GAS_PRESSURE) * sweep), p)
+        p_middle = np.sqrt(gas_pressure(p_d) * gas_pressure(p_s) * sweep) - STANDARD_PRESSURE
+        p = np.where(locked, p_middle, p)
     Vg = np.where(locked, phi * clearance_volume, 0.0)  # free gas in the chamber [m3]
     VL = clearance_volume - Vg  # liquid in the chamber [m3]
     tubing_compliance = (
@@ -439,7 +455,8 @@ def _pump_chamber(well: Well, f: FaultParameters, op: _OperatingPoint, dt: np.nd
     # Leak coefficients [m3/(s Pa)]: the leak ratio times the swept volume over a half stroke at
     # p_d - p_s (seed Eq. 18 with exponent 1). A sound pump still slips past its plunger (Eq. 16);
     # the seed superimposes that on the TV leak, which acts the same way.
-    leak_scale = swept / ((p_d - p_s) * period / 2)
+    # (on the sound pump's lift: a tubing leak that takes all of it leaves the valves as they are)
+    leak_scale = swept / (op.fluid_load / A_p * period / 2)
     viscosity = _liquid_viscosity(well, f)
     slippage = plunger_slippage_coefficient(well.pump.plunger_diameter, well.pump.clearance,
                                             well.pump.plunger_length, viscosity)
@@ -637,7 +654,7 @@ def simulate(
             if has_pound:
                 # Its supply spent, a pounding pump draws faster than anything can follow it in:
                 # the barrel's pressure falls to the vapour pressure, and what fills it is vapour.
-                p_low = np.where(remaining <= 0, VAPOUR_PRESSURE, p_low)
+                p_low = np.where(remaining <= 0, VAPOUR_PRESSURE - STANDARD_PRESSURE, p_low)
             np.minimum(p_new, p_high, out=p_new)
             np.maximum(p_new, p_low, out=p_new)
             u_new = p_d - p_new
@@ -820,9 +837,10 @@ class _Chamber:
         return (p - self.p_d) * (self.tubing_compliance / self.plunger_area)
 
     def compliance(self, z, p, gas, liquid):
-        """dV/dp of the closed chamber [m3/Pa]: gas V_g / (kappa p) + liquid V_L / K + tubing."""
+        """dV/dp of the closed chamber [m3/Pa]: gas V_g / (kappa p) (p absolute) + liquid V_L / K
+        + tubing."""
         return (
-            gas / (self.kappa * np.maximum(p, MINIMUM_GAS_PRESSURE))
+            gas / (self.kappa * gas_pressure(p))
             + liquid / self.bulk_modulus
             + self.tubing_compliance
         )
@@ -858,9 +876,7 @@ class _Chamber:
         the plunger (p_d - p_c) A_p [N]. Valve flow fills the gap between the chamber and its
         content; with both valves shut the gap is left for the next step's pressure to close.
         """
-        p_gas_old = np.maximum(p_old, MINIMUM_GAS_PRESSURE)
-        p_gas_new = np.maximum(p_new, MINIMUM_GAS_PRESSURE)
-        gas_star = gas_old * (p_gas_old / p_gas_new) ** (1 / self.kappa)
+        gas_star = gas_old * (gas_pressure(p_old) / gas_pressure(p_new)) ** (1 / self.kappa)
         zeta_in = self.inflow_coefficient(z_old)
         leak_in = self.dt * zeta_in * (self.p_d - p_new)
         leak_out = self.dt * self.zeta_s * (p_new - self.p_s)

@@ -212,7 +212,10 @@ class PumpingUnit:
 class RodTaper:
     """One taper of the rod string. ``diameter``, ``length`` [m]; ``youngs_modulus`` [Pa];
     ``density`` [kg/m3] (effective, including couplings when a weight per length was given);
-    ``grade`` the API 11B grade (:data:`ROD_GRADES`) or None; ``sinker_bar`` a sinker-bar taper."""
+    ``grade`` the API 11B grade (:data:`ROD_GRADES`) or None; ``sinker_bar`` a sinker-bar taper;
+    ``solid_density`` [kg/m3] the density of what the rod is made of, which sets the liquid it and
+    its couplings displace (None: ``density``; a weight per length with couplings makes the two
+    differ)."""
 
     material: str
     diameter: float
@@ -221,6 +224,7 @@ class RodTaper:
     density: float
     grade: str | None = None
     sinker_bar: bool = False
+    solid_density: float | None = None
 
     @property
     def area(self) -> float:
@@ -232,6 +236,20 @@ class RodTaper:
         """Longitudinal wave speed sqrt(E / rho) [m/s]."""
         return math.sqrt(self.youngs_modulus / self.density)
 
+    def buoyant_weight_per_length(self, fluid_density):
+        """The taper's weight per length in a liquid of ``fluid_density`` [kg/m3] [N/m]
+        (:func:`buoyant_weight_per_length`)."""
+        return buoyant_weight_per_length(self.density, self.area, fluid_density, self.solid_density or self.density)
+
+
+def buoyant_weight_per_length(density, area, fluid_density, solid_density):
+    """A rod's weight per length in a liquid [N/m]: its weight in air rho A g less the liquid it
+    displaces, rho A g rho_f / rho_s (Archimedes; API RP 11L's Wr (1 - 0.128 G) for steel, 1 / 7.85
+    = 0.127: the couplings displace as their steel does). ``density`` [kg/m3] effective, couplings
+    included; ``area`` [m2] the rod's cross-section; ``fluid_density`` [kg/m3]; ``solid_density``
+    [kg/m3] the material's. Arrays broadcast."""
+    return density * area * GRAVITY * (1 - fluid_density / solid_density)
+
 
 VALVE_SEAT_SHARE = 0.55  # seat bore / plunger diameter of a standard ball-and-seat valve [-]
 
@@ -239,7 +257,8 @@ VALVE_SEAT_SHARE = 0.55  # seat bore / plunger diameter of a standard ball-and-s
 @dataclass(frozen=True)
 class Pump:
     """Downhole pump. ``plunger_diameter``, ``depth`` (setting depth of the seating nipple,
-    vertical), ``plunger_length``, ``clearance`` (diametral plunger-barrel clearance), ``spacing``
+    measured along the hole; its true vertical depth is the well's ``pump_vertical_depth``),
+    ``plunger_length``, ``clearance`` (diametral plunger-barrel clearance), ``spacing``
     (plunger height above the barrel bottom at bottom dead centre, the seed's anti-impact distance
     L_s), ``rod_to_seating_nipple`` (from the rod string's bottom down to the seating nipple: the
     pump's own length below its top connection; the rods are ``depth`` minus it long),
@@ -511,13 +530,15 @@ def _parse_taper(data: Any, path: str) -> RodTaper:
     weight = f.quantity("weight_per_length", "linear_weight", required=False)
     density_given = any(k.startswith("density") for k in f.data)
     density = f.quantity("density", "density", default=material.density, maximum=20_000.0)
+    solid_density = f.quantity("solid_density", "density", required=False, maximum=20_000.0)
     f.finish()
     area = math.pi * diameter**2 / 4
     if weight is None and grade is not None and not density_given:
         weight = api_rod_weight(diameter, sinker_bar, f"{path}.diameter")
     if weight is not None:  # API rod weights include couplings (physics.md section 1)
         density = weight / (GRAVITY * area)
-    return RodTaper(key, diameter, length, modulus, density, grade, sinker_bar)
+        solid_density = solid_density or material.density
+    return RodTaper(key, diameter, length, modulus, density, grade, sinker_bar, solid_density)
 
 
 def _parse_rod_grade(f: _Fields, path: str, material: str) -> tuple[str | None, bool, float | None]:
@@ -850,19 +871,21 @@ def well_from_dict(data: Mapping[str, Any]) -> Well:
     pip = f.quantity("pump_intake_pressure", "pressure", required=False, positive=False, minimum=0.0)
     if submergence is not None and pip is not None:
         raise WellError(f.sent("pump_intake_pressure"), "give submergence or pump_intake_pressure, not both")
-    if pip is None:
-        if submergence is None:
-            raise WellError("submergence", "is required (submergence_m or pump_intake_pressure_mpa)")
-        if submergence > pump.depth:
-            raise WellError(f.sent("submergence"), "exceeds the pump depth")
-        pip = chp + fluid.density * GRAVITY * submergence
+    if pip is None and submergence is None:
+        raise WellError("submergence", "is required (submergence_m or pump_intake_pressure_mpa)")
     damping = f.quantity("damping", "fraction", default=0.1, minimum=0.005, maximum=2.0)
     survey = _parse_survey(f.raw("survey"), sum(t.length for t in rods))
     pumping_hours = _parse_pumping_hours(f)
+    # the liquid columns stand on the pump's true vertical depth, not its measured one
+    pump_vertical_depth = vertical_depth(survey, pump.depth)
+    if pip is None:
+        if submergence > pump_vertical_depth:
+            raise WellError(f.sent("submergence"), "exceeds the pump's true vertical depth")
+        pip = chp + fluid.density * GRAVITY * submergence
     f.finish()
 
     _check_rods_reach_pump(rods, pump)
-    discharge = thp + fluid.density * GRAVITY * pump.depth
+    discharge = thp + fluid.density * GRAVITY * pump_vertical_depth
     if pip >= discharge:
         raise WellError("pump_intake_pressure", "must be below the discharge pressure (no lift)")
     return Well(
@@ -910,11 +933,11 @@ def vertical_depth(survey: Survey | None, depth: float) -> float:
 
 
 def buoyant_rod_weight(rods: Sequence[RodTaper], fluid_density: float, survey: Survey | None = None) -> float:
-    """W_rf = sum (rho - rho_f) A g L cos(alpha) [N] (seed Eq. 33's F_R: the weight along the
-    string, L cos(alpha) each taper's true vertical extent, from ``survey``; None: a vertical
-    hole) of ``rods`` in a liquid of ``fluid_density`` [kg/m3]."""
+    """W_rf = sum rho A g (1 - rho_f / rho_s) L cos(alpha) [N] (seed Eq. 33's F_R: the weight along
+    the string, L cos(alpha) each taper's true vertical extent, from ``survey``; None: a vertical
+    hole; :func:`buoyant_weight_per_length`) of ``rods`` in a liquid of ``fluid_density`` [kg/m3]."""
     heights = vertical_extents(survey if is_deviated(survey) else None, [t.length for t in rods])
-    return sum((t.density - fluid_density) * t.area * GRAVITY * h for t, h in zip(rods, heights))
+    return sum(t.buoyant_weight_per_length(fluid_density) * h for t, h in zip(rods, heights))
 
 
 @dataclass(frozen=True)
@@ -988,6 +1011,8 @@ def _taper_to_dict(t: RodTaper) -> dict[str, Any]:
     taper = {"material": t.material, "diameter_m": t.diameter, "length_m": t.length,
              "youngs_modulus_pa": t.youngs_modulus, "density_kg_m3": t.density}
     # written only when set, so stored wells keep their digest
+    if t.solid_density is not None:
+        taper["solid_density_kg_m3"] = t.solid_density
     if t.grade is not None:
         taper["grade"] = t.grade
     if t.sinker_bar:

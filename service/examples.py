@@ -111,6 +111,6 @@ PRODUCTION_RESULT = {
     "daily_oil_rate_m3_per_day": 5.37, "daily_water_rate_m3_per_day": 30.44,
     "pumping_hours_per_day": 20.0, "pumping_hours_source": "well",
     "stroke_period_s": 28.571, "stroke_period_source": "time_s", "load_gain": 1.027, "load_offset_n": 1601.0,
-    "fit_error": 0.0048, "best_fit_card": {"position_m": [0.0, 0.0012, 0.0049], "load_n": [41210.5, 41388.2, 41702.9]},
+    "fit_error": 0.0048, "converged": True, "best_fit_card": {"position_m": [0.0, 0.0012, 0.0049], "load_n": [41210.5, 41388.2, 41702.9]},
     "simulations": 30, "seconds": 0.9, "reason": None,
 }

@@ -99,6 +99,9 @@ class ProductionResult(BaseModel):
     load_gain: float | None = Field(None, description="the load cell's fitted gain [-]: measured ~= gain x simulated + offset")
     load_offset_n: float | None = Field(None, description="the load cell's fitted offset [N]")
     fit_error: float | None = Field(None, description="seed Eq. 43's card difference at the optimum [-]")
+    converged: bool | None = Field(
+        None, description="the best fit reached periodic steady state; false: its card, and so the rate, still "
+                          "changed from stroke to stroke when the simulation stopped (a well of almost no damping)")
     best_fit_card: dict[str, list[float]] | None = Field(
         None, description="the best-fit simulated card as the load cell reads it (position_m, load_n)")
     simulations: int

@@ -7,6 +7,7 @@ import pytest
 
 from rodpump.analysis import card_analyses, card_analysis, downhole_card, pump_fillage, static_load_lines
 from rodpump.conditions import severity_for
+from rodpump.fluids import STANDARD_PRESSURE
 from rodpump.solver import POLYTROPIC_EXPONENT, VAPOUR_PRESSURE, simulate_conditions
 from tests.conftest import load_example
 
@@ -30,14 +31,14 @@ def test_downhole_card_matches_the_simulated_pump_card(name, cid, severity):
 def test_fillage_of_fluid_pound_cards(name):
     """On a pumped-off well (intake at the casing pressure and a metre of liquid), a pound's pump
     card reads the liquid the chamber took in (the void's vapour, taken as a gas, is compressed
-    to next to nothing: f_l + (1 - f_l) (p_v / p_d)^(1 / kappa), seed Eq. 12), within 0.05. The
+    to next to nothing: f_l + (1 - f_l) (p_v / p_d)^(1 / kappa), absolute pressures, seed Eq. 12), within 0.05. The
     well's own gas is left out (all separated) so that the pound's is the only void."""
     well = load_example(name)
     well = well.with_changes(pump_intake_pressure=well.casing_pressure + well.fluid.density * 9.80665,
                              fluid=replace(well.fluid, gas_separation_efficiency=1.0))
     severities = np.linspace(0.0, 1.0, 6)
     r = simulate_conditions(well, ["insufficient_liquid"] * 6, severities, points=400)
-    gas_left = (VAPOUR_PRESSURE / well.discharge_pressure) ** (1 / POLYTROPIC_EXPONENT)
+    gas_left = (VAPOUR_PRESSURE / (well.discharge_pressure + STANDARD_PRESSURE)) ** (1 / POLYTROPIC_EXPONENT)
     for i in range(6):
         card = downhole_card(r.position[i], r.load[i], well)
         expected = r.fillage[i] + (1 - r.fillage[i]) * gas_left

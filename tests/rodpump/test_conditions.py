@@ -8,7 +8,8 @@ import pytest
 
 from rodpump.cards import card_area, high_frequency_content, upstroke_mask
 from rodpump.conditions import CONDITION_IDS, CONDITIONS, FLEET_FAULT_RANGES, fault_parameters, severity_for
-from rodpump.solver import POUNDING_SUBMERGENCE, VAPOUR_PRESSURE, simulate
+from rodpump.fluids import STANDARD_PRESSURE
+from rodpump.solver import POLYTROPIC_EXPONENT, POUNDING_SUBMERGENCE, VAPOUR_PRESSURE, simulate
 from tests.conftest import load_example
 
 SEVERITIES = (0.25, 0.9)
@@ -122,6 +123,25 @@ def test_gas_influence_rounds_the_lower_right_corner(gallery):
     assert severe.crossing(False, 0.5) < mild.crossing(False, 0.5)
 
 
+def test_a_gas_locked_chamber_follows_the_gas_law_on_absolute_pressure():
+    """Both valves shut the whole stroke, the chamber's gas keeps p V^kappa (seed Eq. 12) with p
+    absolute, the well's gauge pressure plus the atmosphere's: the chamber volume over the stroke
+    fitted at its two ends predicts the pressure between them within 0.5 %. At an intake of 10 m
+    of liquid and no casing pressure the gauge pressure would miss by a fifth."""
+    well = load_example("seed_well_01")
+    well = well.with_changes(casing_pressure=0.0, pump_intake_pressure=well.fluid.density * 9.80665 * 10.0,
+                             fluid=replace(well.fluid, gas_separation_efficiency=1.0))
+    r = simulate(well, fault_parameters(["gas_lock"], np.array([0.5])), points=400)
+    area = well.pump.plunger_area
+    pressure = well.discharge_pressure - r.pump_load[0] / area + STANDARD_PRESSURE  # absolute [Pa]
+    z = r.pump_position[0]
+    low, high = np.argmin(z), np.argmax(z)
+    ratio = (pressure[low] / pressure[high]) ** (1 / POLYTROPIC_EXPONENT)
+    gas_at_z0 = area * (z[high] - ratio * z[low]) / (ratio - 1)  # gas volume at z = 0 [m3]
+    predicted = pressure[low] * ((gas_at_z0 + area * z[low]) / (gas_at_z0 + area * z)) ** POLYTROPIC_EXPONENT
+    assert np.max(np.abs(predicted / pressure - 1)) < 0.005
+
+
 def test_gas_lock_is_a_curved_bar(gallery):
     (mild, severe), normal = cards(gallery, "gas_lock")
     for card in (mild, severe):
@@ -157,9 +177,10 @@ def test_a_pound_is_at_the_pumped_off_intake(gallery):
     low = well.with_changes(pump_intake_pressure=well.casing_pressure + 3 * well.fluid.density * 9.80665)
     pound = simulate(low, fault_parameters(["insufficient_liquid"], np.array([0.5])))
     assert pound.fluid_load[0] == pytest.approx(low.fluid_load, rel=1e-9)
-    # its supply spent, the barrel is at the vapour pressure: the plunger carries p_d - p_v
+    # its supply spent, the barrel is at the vapour pressure (absolute; the well's are gauge): the
+    # plunger carries p_d - p_v
     assert pound.pump_load[0].max() == pytest.approx(
-        well.pump.plunger_area * (low.discharge_pressure - VAPOUR_PRESSURE), rel=0.01)
+        well.pump.plunger_area * (low.discharge_pressure + STANDARD_PRESSURE - VAPOUR_PRESSURE), rel=0.01)
 
 
 def test_standing_valve_leak_rounds_the_lower_corners(gallery):

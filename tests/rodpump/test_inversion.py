@@ -114,6 +114,19 @@ def test_recovers_load_gain_and_offset_and_the_rate(cid, severity, gain, offset_
     assert result.liquid_rate == pytest.approx(truth.liquid_rate[0], rel=0.03)
     answer = result.as_dict()
     assert answer["load_gain"] == result.load_gain and answer["load_offset_n"] == result.load_offset
+    # the best fit says whether it reached periodic steady state: at this damping it did
+    assert answer["converged"] is True
+
+
+def test_a_best_fit_short_of_steady_state_says_so(well_1):
+    """At almost no damping (well 6679658 as registered: its vendor used none) a pound's
+    simulation stops before its card settles: the answer says so rather than rate a card still
+    changing from stroke to stroke as if it had settled."""
+    undamped = load_example("well_6679658")
+    truth = simulate_conditions(undamped, ["insufficient_liquid"], 0.2, points=300)
+    answer = invert(undamped, truth.position[0], truth.load[0], "insufficient_liquid").as_dict()
+    assert answer["converged"] is False
+    assert invert(well_1, truth.position[0], truth.load[0], "rod_parting").as_dict()["converged"] is None
 
 
 def test_the_daily_rate_counts_the_wells_pumping_hours(well_1):

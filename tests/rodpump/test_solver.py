@@ -27,16 +27,18 @@ def tight(well):
 
 
 def test_quasi_static_limit(rp11l_well):
-    """N -> 0, full pump: PPRL -> Wrf + Fo, MPRL -> Wrf, Sp -> S - Fo sum(L / EA) (within 3 %)."""
+    """N -> 0, full pump: PPRL -> Wrf + Fo, MPRL -> Wrf (within 1 %: at 0.25 spm the rods' inertia
+    still moves them by half that), and the stroke lost to the rods' stretch S - Sp -> Fo sum(L /
+    EA) within 1 % of that stretch."""
     well = tight(rp11l_well).with_changes(unit=PumpingUnit("harmonic"), strokes_per_minute=0.25)
     r = normal(well)
     wrf, fo = well.buoyant_rod_weight, well.fluid_load
-    assert r.polished_rod_load_max[0] == pytest.approx(wrf + fo, rel=0.03)
-    assert r.polished_rod_load_min[0] == pytest.approx(wrf, rel=0.03)
-    assert r.plunger_stroke[0] == pytest.approx(well.stroke_length - fo * well.rod_compliance, rel=0.03)
+    assert r.polished_rod_load_max[0] == pytest.approx(wrf + fo, rel=0.01)
+    assert r.polished_rod_load_min[0] == pytest.approx(wrf, rel=0.01)
+    assert well.stroke_length - r.plunger_stroke[0] == pytest.approx(fo * well.rod_compliance, rel=0.01)
     # and the pump card's load lines sit at Fo (upstroke) and 0 (downstroke)
-    assert np.percentile(r.pump_load[0], 90) == pytest.approx(fo, rel=0.03)
-    assert abs(np.percentile(r.pump_load[0], 10)) < 0.03 * fo
+    assert np.percentile(r.pump_load[0], 90) == pytest.approx(fo, rel=0.01)
+    assert abs(np.percentile(r.pump_load[0], 10)) < 0.01 * fo
 
 
 def test_unanchored_tubing_costs_its_stretch(rp11l_well):
@@ -68,15 +70,17 @@ def test_full_pump_volume_is_plunger_displacement(name, request):
 
 @pytest.mark.parametrize("name", ["well_1", "rp11l_well"])
 def test_energy_balance(name, request):
-    """Card area = pump work + damping loss (within 3 %); pump work = (p_d - p_s) V_out (a tight
-    pump: every litre the plunger lifts reaches the surface)."""
+    """Card area = pump work + damping loss, the balance closed within 2 % of the damping loss
+    (on seed well 1 that loss is 4 % of the card's work: a looser test would let a damping term
+    wrong by half pass); pump work = (p_d - p_s) V_out within 1.5 % (a tight pump: every litre the
+    plunger lifts reaches the surface, less what the liquid's compression costs)."""
     well = tight(request.getfixturevalue(name))
     r = normal(well, track_energy=True, points=2000)
-    e = r.energy
-    assert e["polished_rod"][0] == pytest.approx(e["pump"][0] + e["damping"][0], rel=0.03)
-    assert card_area(r.position[0], r.load[0]) == pytest.approx(e["polished_rod"][0], rel=0.03)
+    e = {k: v[0] for k, v in r.energy.items()}
+    assert abs(e["polished_rod"] - e["pump"] - e["damping"]) < 0.02 * e["damping"]
+    assert card_area(r.position[0], r.load[0]) == pytest.approx(e["polished_rod"], rel=0.005)
     lift = well.discharge_pressure - well.pump_intake_pressure
-    assert e["pump"][0] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.03)
+    assert e["pump"] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.015)
 
 
 @pytest.mark.parametrize("name", ["seed_well_01", "rp11l_example", "fibreglass_steel"])
@@ -218,7 +222,9 @@ def test_friction_work_in_a_slant_well(rp11l_well):
     s = np.linspace(0.0, well.rod_length, 20001)
     bottoms = np.cumsum([t.length for t in well.rods])
     taper = np.minimum(np.searchsorted(bottoms, s, side="left"), len(well.rods) - 1)
-    w = np.array([(t.density - well.fluid.density) * t.area * 9.80665 for t in well.rods])[taper]
+    # each taper's weight in the liquid: in air, less the liquid its steel displaces (Archimedes)
+    w = np.array([t.density * t.area * 9.80665 * (1 - well.fluid.density / (t.solid_density or t.density))
+                  for t in well.rods])[taper]
     EA = np.array([t.youngs_modulus * t.area for t in well.rods])[taper]
     drag = mu * np.sin(alpha) * w  # [N/m]
     drag_below = np.trapezoid(drag, s) - np.concatenate([[0.0], np.cumsum(0.5 * (drag[1:] + drag[:-1]) * np.diff(s))])
@@ -235,16 +241,16 @@ def test_friction_work_in_a_slant_well(rp11l_well):
 
 def test_energy_balance_of_a_deviated_well():
     """Build and hold at full speed: card area = pump work + damping loss + friction work
-    (within 3 %, as for a vertical well), the pump lifts the true vertical column, and the
-    friction costs a real share of the polished rod's work (a tight pump, so that the pump's work
-    is the lift times what reaches the surface)."""
+    (closed within 2 % of the two losses, as for a vertical well), the pump lifts the true
+    vertical column, and the friction costs a real share of the polished rod's work (a tight pump,
+    so that the pump's work is the lift times what reaches the surface)."""
     well = tight(load_example("deviated_build_hold"))
     r = normal(well, track_energy=True, points=2000)
     e = {k: v[0] for k, v in r.energy.items()}
-    assert e["polished_rod"] == pytest.approx(e["pump"] + e["damping"] + e["friction"], rel=0.03)
-    assert card_area(r.position[0], r.load[0]) == pytest.approx(e["polished_rod"], rel=0.03)
+    assert abs(e["polished_rod"] - e["pump"] - e["damping"] - e["friction"]) < 0.02 * (e["damping"] + e["friction"])
+    assert card_area(r.position[0], r.load[0]) == pytest.approx(e["polished_rod"], rel=0.005)
     lift = well.discharge_pressure - well.pump_intake_pressure
-    assert e["pump"] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.03)
+    assert e["pump"] == pytest.approx(lift * r.volume_per_stroke[0], rel=0.015)
     assert e["friction"] > 0.1 * e["polished_rod"]
 
 
@@ -272,3 +278,26 @@ def test_valve_losses_fatten_the_pump_card(rp11l_well):
     assert r.pump_load[0].max() - r.fluid_load[0] == pytest.approx(pump.plunger_area * drop[speed > 0].max(), rel=0.10)
     default = normal(rp11l_well)
     assert -default.pump_load[0].min() < 0.01 * default.fluid_load[0]
+
+
+def test_a_registered_fluid_level_is_simulated_as_registered(well_1):
+    """A fluid level far up the hole leaves little lift: the simulated card still carries the
+    well's own fluid load and static lines, not an intake moved to keep some lift."""
+    high = well_1.with_changes(pump_intake_pressure=well_1.casing_pressure + well_1.fluid.density * 9.80665
+                               * 0.95 * well_1.pump_vertical_depth)
+    assert high.fluid_load < 0.1 * well_1.fluid_load
+    r = normal(high)
+    assert r.fluid_load[0] == pytest.approx(high.fluid_load, rel=1e-9)
+    assert r.static_load_max[0] == pytest.approx(high.buoyant_rod_weight + high.fluid_load, rel=1e-9)
+
+
+def test_a_tubing_leak_that_takes_all_the_lift_is_still_a_card(rp11l_well):
+    """A hole below the fluid level that takes all the lift (p_d = p_s at the pump): the pump
+    card is finite and the pump delivers nothing, its leaks scaled on the sound pump's lift."""
+    faults = replace(fault_parameters(["tubing_leak"], 1.0), tubing_leak_share=np.array([1.0]),
+                     tubing_leak_depth=np.array([0.99]))
+    shallow = rp11l_well.with_changes(pump_intake_pressure=rp11l_well.casing_pressure
+                                      + rp11l_well.fluid.density * 9.80665 * 400)
+    r = simulate(shallow, faults)
+    assert np.all(np.isfinite(r.load)) and np.all(np.isfinite(r.pump_load))
+    assert r.liquid_rate[0] == 0.0 and r.converged[0]

@@ -218,7 +218,7 @@ SINKER_WELL = [
 def test_pump_below_the_rods():
     """A sinker-bar string ending 10 m above the seating nipple: refused as today without the
     pump's length, accepted with it; the static load lines by hand use the rods' own weights and
-    lengths (F_smin = sum (w - rho_f g A) L) and the full pump depth for the fluid load
+    lengths (F_smin = sum w (1 - rho_f / rho_steel) L) and the full pump depth for the fluid load
     (Fo = A_p (p_th + rho_f g D - p_s))."""
     with pytest.raises(WellError) as info:
         well_from_dict(_graded_well(SINKER_WELL, 7000))
@@ -227,7 +227,7 @@ def test_pump_below_the_rods():
     assert well.pump.depth - well.rod_length == pytest.approx(10.0, abs=1e-3)
     assert well_from_dict(well_to_dict(well)) == well
     rho_f = 999.0
-    wrf = sum((w * LB_FT - rho_f * GRAVITY * math.pi * (d * 0.0254) ** 2 / 4) * length * FT
+    wrf = sum(w * LB_FT * (1 - rho_f / MATERIALS["steel"].density) * length * FT
               for w, d, length in ((2.224, 0.875, 2000), (1.634, 0.75, 4567.19), (6.008, 1.5, 400)))
     psi = 6894.757293168
     fo = math.pi * (1.25 * 0.0254) ** 2 / 4 * (100 * psi + rho_f * GRAVITY * 7000 * FT - 100 * psi)
@@ -291,14 +291,24 @@ def test_invalid_surveys_name_the_field(change, field):
     assert info.value.field == field
 
 
+def test_the_buoyant_rod_weight_is_rp11l_wrf():
+    """RP 11L's worked example (physics.md section 7): Wrf = Wr L (1 - 0.128 G), rod 76 (30.6 % of
+    7/8 in at 2.224 lb/ft, 69.4 % of 3/4 in at 1.634), 7,000 ft, G = 1.0: 11,076 lb. The API
+    weights carry the couplings, whose steel displaces the liquid as the rods' does."""
+    well = load_example("rp11l_example")
+    assert all(t.solid_density == MATERIALS["steel"].density for t in well.rods)
+    wrf = (0.306 * 2.224 + 0.694 * 1.634) * 7000 * (1 - 0.128 * 1.0)
+    assert well.buoyant_rod_weight / 4.4482216152605 == pytest.approx(wrf, rel=0.003)
+
+
 def test_a_described_string_and_pump_give_the_static_loads_by_hand():
-    """W_rf = sum (rho_rod - rho_f) A g L (seed Eq. 33's F_R) and the pumped-off fluid load
+    """W_rf = sum rho_rod A g L (1 - rho_f / rho_steel) (seed Eq. 33's F_R) and the pumped-off fluid load
     A_p rho_f g L_p, from the parts of a well's dict a card of no registered well may come with,
     in any unit; the same as the registered well's rods give."""
     described = string_and_pump_from_dict({"rod_string": BASE["rod_string"], "pump": BASE["pump"],
                                            "fluid": {"density_kg_m3": 950}})
     well = well_from_dict(BASE)
-    rods = sum((t.density - 950) * t.area * GRAVITY * t.length for t in well.rods)
+    rods = sum(t.density * t.area * GRAVITY * t.length * (1 - 950 / (t.solid_density or t.density)) for t in well.rods)
     assert described.buoyant_rod_weight == pytest.approx(rods, rel=1e-12)
     assert described.pumped_off_fluid_load == pytest.approx(
         math.pi * well.pump.plunger_diameter**2 / 4 * 950 * GRAVITY * well.pump.depth, rel=1e-12)
@@ -357,3 +367,20 @@ def test_a_described_string_and_pump_refuse_what_they_cannot_use(data, field):
     with pytest.raises(WellError) as caught:
         string_and_pump_from_dict(data)
     assert caught.value.field == field
+
+
+def test_lift_is_checked_on_the_pumps_true_vertical_depth():
+    """The liquid columns stand on the pump's true vertical depth: in a deviated hole an intake
+    pressure above that column's (but below the measured depth's) lifts nothing and is refused,
+    as is a submergence beyond the vertical depth."""
+    data = json.loads((EXAMPLES / "deviated_build_hold.json").read_text())
+    well = well_from_dict(data)
+    assert well.pump_vertical_depth < 0.9 * well.pump.depth
+    no_lift = {k: v for k, v in data.items() if k != "pump_intake_pressure_psi"}
+    with pytest.raises(WellError) as info:
+        well_from_dict(no_lift | {"pump_intake_pressure_pa": well.discharge_pressure + 1e5})
+    assert info.value.field == "pump_intake_pressure"
+    with pytest.raises(WellError) as info:
+        well_from_dict(no_lift | {"submergence_m": well.pump_vertical_depth + 50})
+    assert info.value.field == "submergence_m"
+    assert well_from_dict(no_lift | {"submergence_m": well.pump_vertical_depth - 50}).fluid_load > 0
