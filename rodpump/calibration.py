@@ -86,15 +86,17 @@ def registered(well: Well) -> Calibration:
 
 def stroke_period(cards: Sequence[Mapping], registered_period: float) -> tuple[float, str]:
     """The stroke period [s] and its source: the median over cards with sample times ``time_s``
-    [s] of (last - first + one median step); else the median gap of consecutive
-    ``measured_at_epoch`` [s] stamps when it is one stroke (within :data:`PERIOD_FROM_STAMPS` of
-    ``registered_period`` [s]); else ``registered_period``."""
+    [s] of (last - first + one median step), where at least half the cards have them (a stream
+    of timed cards; one timed card among untimed ones is no stream, and a median of one is that
+    card alone); else the median gap of consecutive ``measured_at_epoch`` [s] stamps when it is
+    one stroke (within :data:`PERIOD_FROM_STAMPS` of ``registered_period`` [s]); else
+    ``registered_period``."""
     spans = []
     for card in cards:
         t = card.get("time_s")
         if t is not None and len(t) > 2:
             spans.append(sampled_period(np.sort(np.asarray(t, dtype=float))))
-    if spans:
+    if spans and 2 * len(spans) >= len(cards):
         return float(np.median(spans)), "time_s"
     stamps = np.sort([c["measured_at_epoch"] for c in cards if c.get("measured_at_epoch") is not None])
     if stamps.size > 1:
@@ -236,7 +238,9 @@ def calibrate(well: Well, cards: Sequence[Mapping] | None, fit_damping_too: bool
         return Calibration(well, "registered", {"unusable_cards": len(given)} if given else {})
     x, f, backwards = prepared(cards)
     period, period_source = stroke_period(cards, well.period)
-    trace = x.mean(axis=0)  # equal time steps from bottom dead centre, each card's own bottom at 0
+    # equal time steps from bottom dead centre, each card's own bottom at 0; the median, so that
+    # a few cards of another stroke move it little
+    trace = np.median(x, axis=0)
     stroke = float(np.ptp(trace))
     moving = well.with_changes(unit=PumpingUnit("measured", trace=tuple(np.round(trace, 6).tolist())),
                                stroke_length=stroke, strokes_per_minute=60.0 / period)

@@ -515,6 +515,18 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
     return relative
 
 
+#: Quality flags of a card that does not fit its well as registered (a stroke, a load level or a
+#: load unit other than the well's): a model reads such a card against the wrong stroke or static
+#: loads, so its answer is no diagnosis; the service answers it ``uncertain``.
+MISFIT_FLAGS = ("stroke_mismatch", "load_offset_suspected", "load_scale_suspected")
+#: How far below zero a card's lowest load may dip, as a share of its load range, before the
+#: card is taken as offset (card_qualities).
+NEGATIVE_LOAD_SHARE = 0.2
+#: Of those, the flags of loads absurd against the well's: such a card is no record of its
+#: operation (a calibration leaves it out).
+ABSURD_LOAD_FLAGS = ("load_offset_suspected", "load_scale_suspected")
+
+
 def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None,
                    static_load_max: float | np.ndarray | None = None,
                    period: float | np.ndarray | None = None) -> list[list[str]]:
@@ -540,8 +552,11 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
     light: a peak under F_smax / 300 is kN sent as N (or klbf as N); a parted rod still hangs
     the rods above its break, 0.01 F_smax and more even parted in the string's top tenth.
     Smaller factors (lbf or kgf sent as N: / 4.45, / 9.81) are not flagged: such a card is
-    what a rod parted part-way down draws. A minimum load below zero is an offset whatever the
-    well."""
+    what a rod parted part-way down draws. A minimum load below zero by more than
+    :data:`NEGATIVE_LOAD_SHARE` of the card's load range is an offset whatever the well (the
+    simulator's own stuck plungers and plungers out of the barrel dip to 0.13 of theirs: rods
+    in compression at the surface, where a real clamp would lift off the carrier bar and read
+    nothing)."""
     x, f, n = cards.position, cards.load, cards.lengths
     starts = cards.starts
     last = starts + n - 1
@@ -569,7 +584,7 @@ def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | Non
         "few_points": n < 100,
         "not_closed": gap > np.maximum(5 * step, 0.05),
         "stroke_mismatch": np.abs(span_x / stroke - 1) > 0.15,
-        "load_offset_suspected": (low_f < 0) | (heavy & ~scaled),
+        "load_offset_suspected": (low_f < -NEGATIVE_LOAD_SHARE * span_f) | (heavy & ~scaled),
         "load_scale_suspected": scaled,
         "rate_mismatch": np.abs(pumped / np.where(registered > 0, registered, np.nan) - 1) > 0.15,
     })

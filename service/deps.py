@@ -57,8 +57,9 @@ def role_of(key: str, key_roles: dict[str, str]) -> str | None:
 
 
 def key_of(headers) -> str | None:
-    """The API key of a request: ``X-API-Key``, else ``Authorization: Bearer``."""
-    key = headers.get(API_KEY_HEADER)
+    """The API key of a request: ``X-API-Key``, else ``Authorization: Bearer`` (an empty
+    ``X-API-Key``, as some clients send when none is configured, counts as none)."""
+    key = (headers.get(API_KEY_HEADER) or "").strip() or None
     authorization = headers.get("authorization")
     if key is None and authorization and authorization.lower().startswith("bearer "):
         key = authorization[7:].strip()

@@ -15,7 +15,7 @@ import numpy as np
 import orjson
 
 from rodpump.analysis import card_analyses
-from rodpump.cards import MeasuredCards, card_qualities, measured_cards, prepare_cards
+from rodpump.cards import MISFIT_FLAGS, MeasuredCards, card_qualities, measured_cards, prepare_cards
 from rodpump.conditions import CONDITION_IDS, condition
 from rodpump.confidence import (UNCERTAIN, UNCERTAIN_NAME, abstains, answered, calibrated_probabilities,
                                 ood_scores, prior_adjusted, top_candidates)
@@ -168,7 +168,8 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
     probability (for a model that cannot tell some conditions apart, a group of them counts as
     one answer, their summed probability: LoadedModel.alike) is below ``min_probability`` or its
     out-of-distribution score above the model's threshold times ``ood_scale`` (models trained
-    before they had these: temperature 1, no distance check)."""
+    before they had these: temperature 1, no distance check), or when its quality flags say it
+    does not fit its well as registered (rodpump.cards.MISFIT_FLAGS)."""
     out: list = [m if isinstance(m, ApiError) else None for m in models]
     served = [k for k, m in enumerate(models) if not isinstance(m, ApiError)]
 
@@ -211,6 +212,10 @@ def classify(models: list, cards: CheckedCards, min_probability: float = 0.0, oo
             scores = None if ood is None else ood_scores(features[members], ood)
             abstain = abstains(support, scores, min_probability,
                                None if ood is None else ood["threshold"] * ood_scale).tolist()
+            # a card that does not fit its well as registered is read against the wrong stroke or
+            # loads: whatever its probabilities, it is no diagnosis
+            abstain = [away or any(flag in MISFIT_FLAGS for flag in cards.quality[rows[j]])
+                       for j, away in zip(members, abstain)]
             group_of = {k: [classes[i] for i in group] for group in model.alike if len(group) > 1 for k in group}
             top = top_candidates(probabilities).tolist()
             rounded = np.round(probabilities, 5).tolist()

@@ -86,18 +86,25 @@ def _error(job: Job) -> dict:
 
 
 def describe_job(job: Job) -> dict:
-    """The job as ``GET /v1/jobs/{id}`` shows it."""
+    """The job as ``GET /v1/jobs/{id}`` shows it. A job the service stopped is ``stopped``
+    whether it was running (RQ: stopped) or still queued (RQ: canceled), and so is its progress's
+    stage; a job that has not ended has no end time (a retried job keeps its last attempt's)."""
     status = job.get_status(refresh=False)
     status = status.value if hasattr(status, "value") else str(status)
+    if status == "canceled":
+        status = "stopped"
+    progress = job.meta.get("progress", {"fraction": 0.0, "stage": status})
+    if status == "stopped":
+        progress = {**progress, "stage": "stopped"}
     body = {
         "job_id": job.id,
         "kind": job.meta.get("kind"),
         "queue": job.origin,
         "status": status,
-        "progress": job.meta.get("progress", {"fraction": 0.0, "stage": status}),
+        "progress": progress,
         "enqueued_at": iso_utc(job.enqueued_at),
         "started_at": iso_utc(job.started_at),
-        "ended_at": iso_utc(job.ended_at),
+        "ended_at": iso_utc(job.ended_at) if status in ("finished", "failed", "stopped") else None,
         "retries_left": job.retries_left,
         "result": None,
         "error": None,
@@ -106,7 +113,7 @@ def describe_job(job: Job) -> dict:
         body["result"] = job.return_value()
     elif status == "failed":
         body["error"] = _error(job)
-    elif status in ("stopped", "canceled"):
+    elif status == "stopped":
         reason = job.connection.get(STOP_REASON.format(job.id))
         body["error"] = {"type": "JobStopped", "message": reason.decode() if reason else f"the job was {status}"}
     return body

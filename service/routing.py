@@ -25,7 +25,7 @@ from fastapi.routing import APIRoute
 from pydantic import TypeAdapter, ValidationError
 from pydantic.fields import FieldInfo
 from starlette.requests import Request
-from starlette.routing import Route
+from starlette.routing import Match, Route
 
 REQUIRED = object()  # no default: the parameter must be given
 
@@ -89,3 +89,9 @@ class DocumentedRoute(Route):
     def __init__(self, path: str, endpoint, *, methods: list[str], **documented):
         super().__init__(path, endpoint, methods=methods)
         self.openapi_route = APIRoute(path, endpoint, methods=methods, **documented)
+
+    def matches(self, scope):
+        match, child_scope = super().matches(scope)
+        if match != Match.NONE:  # as FastAPI's routes do: the route, whose template the metrics count by
+            child_scope["route"] = self
+        return match, child_scope

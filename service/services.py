@@ -19,6 +19,7 @@ from modelstore import DamagedVersion, ModelStore, ModelStoreError, Store, well_
 from rodpump.analysis import card_analysis, pump_displacement, static_load_lines
 from rodpump.cards import prepare_card
 from rodpump.conditions import BY_ID
+from rodpump.cards import ABSURD_LOAD_FLAGS
 from rodpump.confidence import UNCERTAIN
 from rodpump.inversion import FEASIBLE, SECONDS_PER_DAY, pumping_hours_from_stamps
 from rodpump.wells import StringAndPump, well_from_dict, well_to_dict
@@ -53,8 +54,15 @@ def _out(stored: store.StoredWell) -> dict:
             "summary": well_summary(stored.well)}
 
 
+MAX_WELL_NAME = 200  # [characters]
+
+
 def register_well(redis: Redis, well_id: str, body: dict[str, Any]) -> tuple[dict, bool]:
-    """Validate (WellError -> 422 naming the field) and store; nothing is written if invalid."""
+    """Validate (WellError -> 422 naming the field) and store; nothing is written if invalid. A
+    name is a label for people, shown in every listing: at most MAX_WELL_NAME characters."""
+    name = body.get("name") if isinstance(body, dict) else None
+    if isinstance(name, str) and len(name) > MAX_WELL_NAME:
+        raise ApiError(422, "invalid_well", f"name: at most {MAX_WELL_NAME} characters ({len(name)} given)", "name")
     well = well_from_dict(body)
     stored, created = store.put_well(redis, well_id, well)
     return _out(stored), created
@@ -238,18 +246,27 @@ def stop_training(redis: Redis, well_id: str, reason_ttl: int) -> None:
 def calibration_cards(redis: Redis, well_id: str, count: int) -> list[dict]:
     """The well's ``count`` newest stored cards as the training job's calibration takes them
     (rodpump.calibration.calibrate): ``position_m`` [m], ``load_n`` [N], ``time_s`` [s] or None,
-    ``measured_at_epoch`` [s]; none for ``count`` 0."""
+    ``measured_at_epoch`` [s]; none for ``count`` 0. A card whose loads are absurd against the
+    well's (flagged ``load_offset_suspected`` or ``load_scale_suspected``) is no record of its
+    operation and is left out; one of another stroke or rate than registered is what the
+    calibration is for, and is kept."""
     if count <= 0:
         return []
     records, _ = card_store.page(redis, well_id, 0, count)
     return [{"position_m": r["card"]["position_m"], "load_n": r["card"]["load_n"],
              "time_s": r["card"].get("time_s"), "measured_at_epoch": r.get("measured_at_epoch")}
-            for r in records if r.get("card")]
+            for r in records if r.get("card") and not set(r.get("quality") or ()) & set(ABSURD_LOAD_FLAGS)]
 
 
-def model_versions(registry, well_id: str) -> dict:
+def model_versions(registry, redis: Redis, well_id: str) -> dict:
     """The well's versions with what their metas say; a damaged version (modelstore.DamagedVersion)
-    listed as such, with what is wrong with it, so that one does not hide the others."""
+    listed as such, with what is wrong with it, so that one does not hide the others; and whether
+    each was trained for the well as registered now (``for_registered_well``: false for one trained
+    before a PUT replaced it, which cannot serve; None where its meta does not say)."""
+    stored = store.get_well(redis, well_id)
+    if stored is None:
+        raise NotFound("well", well_id)
+    digest = registered_digest(stored.well)
     versions = []
     for version in registry.store.versions(well_id):
         try:
@@ -260,6 +277,7 @@ def model_versions(registry, well_id: str) -> dict:
         versions.append({
             "version": version,
             "damaged": damaged,
+            "for_registered_well": None if meta.get("well_digest") is None else meta["well_digest"] == digest,
             "created_at": iso_utc(meta.get("created_at")),
             "classifier": meta.get("classifier"),
             "feature_set": meta.get("feature_set"),
@@ -272,18 +290,26 @@ def model_versions(registry, well_id: str) -> dict:
     return {"well_id": well_id, "active": registry.store.active_version(well_id), "versions": versions}
 
 
-def activate_model(registry, well_id: str, version: str) -> dict:
-    """Make a stored version the active one, once it is known to serve: a damaged version, or one
-    trained on features this service no longer computes, is refused (409 with the reason), not
-    made the version every card of the well then fails on."""
+def activate_model(registry, redis: Redis, well_id: str, version: str) -> dict:
+    """Make a stored version the active one, once it is known to serve: a damaged version, one
+    trained on features this service no longer computes, or one trained for the well as it was
+    registered before a ``PUT`` replaced it (its cards would go to the fleet model) is refused
+    (409 with the reason), not made the version every card of the well then fails on or passes by."""
+    stored = store.get_well(redis, well_id)
+    if stored is None:
+        raise NotFound("well", well_id)
     if version not in registry.store.versions(well_id):
         raise NotFound("model version", f"{well_id}/{version}")
     try:
-        registry.get(well_id, version)
+        model = registry.get(well_id, version)
     except ApiError as exc:
         if exc.status != 503 or exc.code == "model_store_unavailable":
             raise
         raise ApiError(409, exc.code, f"version: {exc.message}; not activated", "version") from None
+    trained_for = model.meta.get("well_digest")  # None: a model from before it was recorded
+    if trained_for is not None and trained_for != registered_digest(stored.well):
+        raise ApiError(409, "model_for_replaced_well", f"version: {well_id}/{version} was trained for the well "
+                       "as registered before it was replaced; not activated (train the well as it is now)", "version")
     registry.store.activate(well_id, version)
     registry.activated(well_id)  # this process serves it at once; the others within MODEL_REFRESH_S
     return {"well_id": well_id, "active": version}
@@ -468,13 +494,25 @@ def invertible(condition: str) -> bool:
 def start_production(redis, settings, well_id: str, card_id: str, metrics, field: str | None = None) -> str:
     """Enqueue the production-rate inversion of a stored card; the card remembers the job. A card
     whose condition the inversion does not cover is 422 ``not_invertible`` (naming ``field``, the
-    request's part that asked for it)."""
+    request's part that asked for it). A card whose inversion is queued, running or done is
+    answered with that job: a client's retry, or a card posted again with ``?quantify=true``,
+    queues no second inversion of the same card (one that failed, was stopped or has expired is
+    run again)."""
     stored = store.get_well(redis, well_id)
     if stored is None:
         raise NotFound("well", well_id)
     record = card_store.get(redis, well_id, card_id)
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
+    earlier = record.get("production_job_id")
+    if earlier:
+        try:
+            status = fetch_job(redis, earlier).get_status()
+            status = str(getattr(status, "value", status))
+        except NotFound:
+            status = None
+        if status in ACTIVE_STATES or status == "finished":
+            return earlier
     condition = diagnosed_condition(record)
     if not invertible(condition):  # a job that can only fail, as many times as it has retries
         raise ApiError(422, "not_invertible", f"card {card_id!r} is diagnosed {condition!r}, which the production "

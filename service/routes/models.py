@@ -8,7 +8,7 @@ from ..deps import OperatorAccess, ReadAccess, RedisDep, SettingsDep, WellId
 from ..examples import TRAINING_EXAMPLES
 from ..openapi import errors
 from ..schemas import JobAccepted, TrainingRequest
-from ..services import activate_model, model_versions, read_well, start_training
+from ..services import activate_model, model_versions, start_training
 
 router = APIRouter(prefix="/v1/wells", tags=["models"])
 
@@ -31,15 +31,17 @@ def post_model(
 
 @router.get("/{well_id}/models", responses=errors(401, 403, 404, 422, 503))
 def get_models(well_id: WellId, request: Request, redis: RedisDep, _: ReadAccess) -> dict:
-    """The well's model versions, which is active, and their validation metrics."""
-    read_well(redis, well_id)
-    return model_versions(request.app.state.registry, well_id)
+    """The well's model versions, which is active, whether each was trained for the well as it is
+    registered now, and their validation metrics."""
+    return model_versions(request.app.state.registry, redis, well_id)
 
 
 @router.post("/{well_id}/models/{version}/activate", responses=errors(
     401, 403, 404, 409, 422, 503, why={404: "Unknown well or model version (`not_found`).",
                                        409: "The version cannot serve (`model_invalid`: damaged files; "
-                                            "`model_outdated`: trained on older features): not activated."},
+                                            "`model_outdated`: trained on older features; "
+                                            "`model_for_replaced_well`: trained for the well as registered "
+                                            "before a PUT replaced it): not activated."},
     examples={409: {"code": "model_invalid", "message": "version: model w1/v0002: meta.json is not JSON; "
                                                         "not activated", "field": "version"}}))
 def post_activate(
@@ -47,5 +49,4 @@ def post_activate(
     _: OperatorAccess,
 ) -> dict:
     """Make a stored version the active one (e.g. a rollback)."""
-    read_well(redis, well_id)
-    return activate_model(request.app.state.registry, well_id, version)
+    return activate_model(request.app.state.registry, redis, well_id, version)

@@ -119,6 +119,21 @@ def test_reversed_cards_and_stamps():
     assert calibration.values["strokes_per_minute"] == pytest.approx(true.strokes_per_minute / 1.05, rel=1e-6)
 
 
+def test_one_timed_card_among_untimed_ones_does_not_set_the_stroke_rate():
+    """A stream of untimed cards with one whose times are another rate's (a controller's clock
+    wrong once): no stream of sample times, so the stroke rate comes from the stamps; nor does
+    one card of half the stroke move the measured motion: it is the cards' median."""
+    true = load_example("seed_well_06").with_changes(damping=0.05)
+    cards = [{k: v for k, v in c.items() if k != "time_s"} | {"measured_at_epoch": 1e9 + i * true.period}
+             for i, c in enumerate(_measured_cards(true, count=5))]
+    cards[2] = cards[2] | {"time_s": np.linspace(0.0, 100.0, len(cards[2]["position_m"])).tolist(),
+                           "position_m": (0.5 * np.asarray(cards[2]["position_m"])).tolist()}
+    calibration = calibrate(true, cards, fit_damping_too=False)
+    assert calibration.values["strokes_per_minute_source"] == "measured_at"
+    assert calibration.values["strokes_per_minute"] == pytest.approx(true.strokes_per_minute, rel=1e-6)
+    assert calibration.well.stroke_length == pytest.approx(true.stroke_length, rel=0.01)
+
+
 def test_no_cards_means_registered():
     well = load_example("seed_well_06")
     for cards in (None, []):

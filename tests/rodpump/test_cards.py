@@ -73,6 +73,20 @@ def test_quality_flags():
     assert "few_points" in card_quality(POSITION[::3], LOAD[::3], 5.0)
     assert "stroke_mismatch" in card_quality(POSITION, LOAD, 8.0)
     assert "load_offset_suspected" in card_quality(POSITION, LOAD - 50e3, 5.0)
+    assert "load_offset_suspected" not in card_quality(POSITION, LOAD - 25e3, 5.0)  # 1/8 of its range below 0
+
+
+def test_a_stuck_plunger_dipping_below_zero_is_no_offset(well_1):
+    """The simulator's severe stuck plunger and plunger out of the barrel put the rods in
+    compression at the surface (a tenth of the card's range below zero): their cards are what
+    they are, not offset, and are diagnosed (rodpump.cards.MISFIT_FLAGS); an offset of a third of
+    the range is one."""
+    r = simulate_conditions(well_1, ["pump_sticking", "plunger_out_of_barrel"], 0.9, points=300)
+    static_max = well_1.buoyant_rod_weight + well_1.fluid_load
+    assert np.all(r.load.min(axis=1) < 0)
+    for x, f in zip(r.position, r.load):
+        assert "load_offset_suspected" not in card_quality(x, f, well_1.stroke_length, static_max)
+        assert "load_offset_suspected" in card_quality(x, f - 0.3 * np.ptp(f), well_1.stroke_length, static_max)
     assert "not_closed" in card_quality(POSITION[:120], LOAD[:120], 5.0)
     # a 12 s stroke by its sample times: as the well's 12 s, or 20 % slower than its 10 s
     timed = np.arange(N) * 12.0 / N

@@ -79,9 +79,14 @@ def test_simulation_job_matches_a_direct_solver_call(http, worker):
 
 
 def test_metrics_count_requests_and_jobs(http):
+    """By route template, the card intake's (plain Starlette routes) as every other's."""
     http.get("/healthz")
+    http.post("/v1/wells/no-such-well/cards", json={"position": [0.0, 1.0], "load": [1.0, 2.0]})
+    http.post("/v1/diagnose", json={})
     text = http.get("/metrics").text
     assert 'rodpump_http_requests_total{method="GET",route="/healthz",status="200"}' in text
+    assert 'rodpump_http_requests_total{method="POST",route="/v1/wells/{well_id}/cards",' in text
+    assert 'rodpump_http_requests_total{method="POST",route="/v1/diagnose",' in text
     assert "rodpump_http_request_duration_seconds_bucket" in text
     assert 'rodpump_jobs{queue="simulate",state="finished"}' in text
 

@@ -42,6 +42,14 @@ def test_missing_and_unknown_keys_are_401(secured):
         assert r.json()["error"]["code"] == "unauthenticated"
 
 
+def test_an_empty_key_header_beside_a_bearer_key_is_no_key(secured):
+    """A client that sends an empty X-API-Key when none is configured, and its key as a Bearer
+    token: the Bearer key counts."""
+    headers = {"X-API-Key": "", "Authorization": f"Bearer {KEYS['operator']}"}
+    assert httpx.get(secured.url + "/v1/wells", headers=headers, timeout=20).status_code == 200
+    assert httpx.get(secured.url + "/v1/wells", headers={"X-API-Key": ""}, timeout=20).status_code == 401
+
+
 def test_roles(secured):
     well = json.loads(WELL_01)
     assert call(secured, "PUT", "/v1/wells/auth-w", "operator", json=well).status_code == 403

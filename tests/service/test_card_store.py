@@ -171,3 +171,20 @@ def test_update_under_a_concurrent_update_keeps_both(redis_server):
     card_store.update(redis, well, "c0", changes)
     stored = card_store.get(redis, well, "c0")
     assert changes.reads == 2 and stored["production_job_id"] == "j1" and stored["note"] == "concurrent"
+
+
+def test_the_calibration_leaves_out_cards_whose_loads_are_absurd_against_the_well(redis_server):
+    """The training's calibration cards (service.services.calibration_cards): the newest stored
+    cards, less those flagged with loads absurd against the well (an offset, another unit);
+    one of another stroke than registered is what a calibration is for, and stays."""
+    from service.services import calibration_cards  # noqa: PLC0415
+
+    redis = redis_server.client()
+    well = f"store-{uuid.uuid4().hex[:8]}"
+    card = {"position_m": np.linspace(0.0, 3.0, 40), "load_n": np.linspace(2e4, 5e4, 40), "time_s": None}
+    flags = {"c0": [], "c1": ["load_offset_suspected"], "c2": ["stroke_mismatch"], "c3": ["load_scale_suspected"]}
+    card_store.save(redis, [_record(well, card_id, float(i)) | {"card": card, "quality": quality}
+                            for i, (card_id, quality) in enumerate(flags.items())], limit=100)
+    kept = calibration_cards(redis, well, 10)
+    assert [c["measured_at_epoch"] for c in kept] == [2.0, 0.0]
+    assert calibration_cards(redis, well, 0) == []

@@ -74,11 +74,12 @@ def test_deleting_a_well_stops_its_training(http, api, worker, model_dir):
     assert http.put("/v1/wells/del-w3", json=json.loads(WELL_01)).status_code in (200, 201)
     job_id = http.post("/v1/wells/del-w3/models", json={"per_condition": 24, "seed": 2}).json()["job_id"]
     assert http.delete("/v1/wells/del-w3").status_code == 204
-    job = poll_job(http, job_id, until=("finished", "failed", "stopped", "canceled"))
-    # stopped or cancelled; had it finished first, its version could not be activated (no well)
-    assert job["status"] in ("stopped", "canceled", "failed") or not job["result"]["activated"]
-    if job["status"] in ("stopped", "canceled"):  # and it says why, for good
+    job = poll_job(http, job_id, until=("finished", "failed", "stopped"))
+    # stopped, running or queued; had it finished first, its version could not be activated (no well)
+    assert job["status"] in ("stopped", "failed") or not job["result"]["activated"]
+    if job["status"] == "stopped":  # and it says why, for good
         assert job["error"] == {"type": "JobStopped", "message": "stopped: its well was deleted"}, job
+        assert job["progress"]["stage"] == "stopped"
     assert ModelStore(model_dir).active_version("del-w3") is None
     # and the well's next training is a new job, not the stopped one
     assert http.put("/v1/wells/del-w3", json=json.loads(WELL_01)).status_code == 201

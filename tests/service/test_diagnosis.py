@@ -420,6 +420,7 @@ FLEET_DIR = Path(__file__).resolve().parents[2] / "models"
 class _Cards:  # what classify reads of CheckedCards
     def __init__(self, position, load):
         self.position, self.load = position, load
+        self.quality = [[] for _ in position]
 
     def __len__(self):
         return len(self.position)

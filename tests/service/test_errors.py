@@ -52,6 +52,7 @@ BAD_WELLS = [
     ("submergence below pump", lambda d: d.update(submergence_m=3000), "submergence_m"),
     ("NaN-like huge speed", lambda d: d.update(strokes_per_minute=1e9), "strokes_per_minute"),
     ("negative damping", lambda d: d.update(damping=-0.1), "damping"),
+    ("a name of a megabyte", lambda d: d.update(name="w" * 1_000_000), "name"),
 ]
 
 

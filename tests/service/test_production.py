@@ -38,7 +38,12 @@ def test_quantify_runs_the_inversion_and_the_card_shows_it(http, trained):
     card = {**measured_cards(well, ["normal"], 0.5, seed=11)[0], "card_id": "prod-normal"}
     answer = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"}, json=card).json()
     assert answer["condition"] == "normal" and re.fullmatch(r"[0-9a-f]{32}", answer["production_job_id"])  # as every id
+    # a retry, or asking again, while it runs or once it is done: the same job, no second inversion
+    retried = http.post(f"/v1/wells/{WELL_ID}/cards", params={"quantify": "true"}, json=card).json()
+    assert retried["stored"] is False and retried["production_job_id"] == answer["production_job_id"]
     job = poll_job(http, answer["production_job_id"], 120)
+    again = http.post(f"/v1/wells/{WELL_ID}/cards/prod-normal/production")
+    assert again.status_code == 202 and again.json()["job_id"] == answer["production_job_id"]
     assert job["status"] == "finished", job
     result = job["result"]
     full_pump = 1440 * well.strokes_per_minute * well.pump.plunger_area * answer["analysis"]["gross_plunger_stroke_m"]

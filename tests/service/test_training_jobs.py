@@ -45,6 +45,11 @@ def test_a_replaced_well_is_answered_by_the_fleet_until_its_model_is_retrained(h
     assert job["result"]["activated"] is False and "replaced" in job["result"]["not_activated"]
     models = http.get("/v1/wells/tj-replaced/models").json()
     assert models["active"] == "v0001" and [v["version"] for v in models["versions"]] == ["v0001", "v0002"]
+    # both were trained for the well as it was: listed so, and neither can be activated for it now
+    assert [v["for_registered_well"] for v in models["versions"]] == [False, False]
+    refused = http.post("/v1/wells/tj-replaced/models/v0002/activate")
+    assert refused.status_code == 409 and refused.json()["error"]["code"] == "model_for_replaced_well"
+    assert http.get("/v1/wells/tj-replaced/models").json()["active"] == "v0001"
     outdated = http.post("/v1/wells/tj-replaced/cards", json=card)
     assert outdated.status_code == 200
     assert outdated.json()["model"] == "fleet" and "well_model_outdated" in outdated.json()["quality"]
@@ -52,6 +57,8 @@ def test_a_replaced_well_is_answered_by_the_fleet_until_its_model_is_retrained(h
     assert batch["model"] == "fleet" and "well_model_outdated" in batch["quality"]
     retrained = _trained(http, "tj-replaced")
     assert retrained["activated"] and retrained["version"] == "v0003"
+    listed = http.get("/v1/wells/tj-replaced/models").json()["versions"]
+    assert [v["for_registered_well"] for v in listed] == [False, False, True]
     after = http.post("/v1/wells/tj-replaced/cards", json=card).json()
     assert after["model"] == "v0003" and "well_model_outdated" not in after["quality"]
 

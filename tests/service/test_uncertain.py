@@ -161,3 +161,23 @@ def test_probabilities_are_calibrated_and_low_ones_abstain(trained, model_dir, t
     assert reweighted[0].condition != "rod_parting" and reweighted[0].probabilities["rod_parting"] < 1e-3
     assert [a.condition for a in reweighted[1:]] == conditions[1:]
     assert sum(reweighted[0].probabilities.values()) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_a_card_that_does_not_fit_its_well_is_answered_uncertain(trained, model_dir, tmp_path):
+    """A card whose loads sit 80 kN below its well's, or whose position is in mm sent as m, is
+    read by the model against static loads and a stroke it does not have: it is flagged, and
+    answered uncertain with its candidates however sure the model's probabilities are."""
+    well, _, _ = trained
+    model = ModelRegistry(model_dir, tmp_path / "no-fleet").active(WELL_ID)
+    card = measured_cards(well, ["normal"])[0]
+    x, f = np.asarray(card["position"]), np.asarray(card["load"])
+    posted = [CardIn(**card), CardIn(**card | {"load": (f - 80e3).tolist()}),
+              CardIn(**card | {"position": (x * 1e-3).tolist()})]
+    now = datetime.now(timezone.utc)
+    cards, errors = check_cards(posted, ["w"] * 3, {"w": well}, [now] * 3)
+    assert errors == [None] * 3
+    assert cards.quality[0] == [] and "load_offset_suspected" in cards.quality[1] and "stroke_mismatch" in cards.quality[2]
+    answers = classify([model] * 3, cards, 0.4, 1.0)
+    assert answers[0].condition == "normal"
+    assert [a.condition for a in answers[1:]] == [UNCERTAIN] * 2
+    assert all(len(a.candidates) == 3 for a in answers)
