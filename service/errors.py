@@ -96,7 +96,8 @@ def install_handlers(app: FastAPI) -> None:
             return error_response(422, "invalid_json", f"request body could not be read as JSON ({exc.__cause__})",
                                   "body")
         code = {404: "not_found", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
-        return error_response(exc.status_code, code, str(exc.detail))
+        # the exception's own headers (a 405's Allow: the methods the path takes) go out with it
+        return error_response(exc.status_code, code, str(exc.detail), headers=getattr(exc, "headers", None))
 
     @app.exception_handler(ClientDisconnect)
     async def _gone(request: Request, exc: ClientDisconnect):

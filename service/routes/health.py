@@ -11,6 +11,7 @@ router = APIRouter(tags=["health"])
 OPEN = {"security": []}  # OpenAPI: no API key needed (the rest of the API needs one)
 
 
+@router.head("/healthz", include_in_schema=False)  # as some load balancers probe
 @router.get("/healthz", openapi_extra=OPEN)
 async def healthz() -> dict:
     """The process is up (answered on the event loop: a liveness probe needs no thread)."""

@@ -116,7 +116,10 @@ def test_unknown_ids(http):
 
 
 def test_wrong_method(http):
-    assert_error(http.delete("/healthz"), 405, code="method_not_allowed")
+    wrong = http.delete("/healthz")
+    assert_error(wrong, 405, code="method_not_allowed")
+    assert "GET" in {m.strip() for m in wrong.headers["allow"].split(",")}
+    assert http.head("/healthz").status_code == 200
 
 
 @pytest.mark.parametrize(
