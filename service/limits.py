@@ -1,5 +1,6 @@
 """Bounds on what one request may send: its head's size (431), its body's size (413, before
-the body is parsed) and the time its body may take to arrive (408)."""
+the body is parsed), its body's encoding (415: JSON as it is, not compressed) and the time its
+body may take to arrive (408)."""
 
 from __future__ import annotations
 
@@ -29,15 +30,24 @@ class BodyLimitMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        encoding = dict(scope.get("headers") or []).get(b"content-encoding", b"identity").strip().lower()
+        if encoding not in (b"", b"identity"):  # the body would be read as JSON as it came
+            await self._refuse(send, 415, "unsupported_media_type", f"Content-Encoding {encoding.decode('latin-1')!r}: "
+                               "send the body uncompressed (Content-Encoding identity)", "body")
+            return
         await self._limited(scope, receive, send, self.limits.get(scope["path"], self.max_bytes))
 
     @staticmethod
-    async def _reject(send, max_bytes: int):
-        body = json.dumps({"error": {"code": "body_too_large",
-                                     "message": f"request body exceeds {max_bytes} bytes"}}).encode()
-        await send({"type": "http.response.start", "status": 413,
+    async def _refuse(send, status: int, code: str, message: str, field: str | None = None):
+        error = {"code": code, "message": message} | ({"field": field} if field else {})
+        body = json.dumps({"error": error}).encode()
+        await send({"type": "http.response.start", "status": status,
                     "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
         await send({"type": "http.response.body", "body": body})
+
+    @classmethod
+    async def _reject(cls, send, max_bytes: int):
+        await cls._refuse(send, 413, "body_too_large", f"request body exceeds {max_bytes} bytes")
 
     async def _limited(self, scope, receive, send, max_bytes: int):
         length = dict(scope.get("headers") or []).get(b"content-length")

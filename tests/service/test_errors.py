@@ -1,6 +1,7 @@
 """Bad input gets the documented status and a JSON error naming the field, never a 500; and a
 rejected request leaves what was stored untouched."""
 
+import gzip
 import json
 
 import pytest
@@ -93,6 +94,16 @@ def test_oversize_body(http):
     huge = b'{"name": "' + b"x" * (9 * 1024 * 1024) + b'"}'
     assert_error(http.put("/v1/wells/x3", content=huge, headers={"content-type": "application/json"}), 413,
                  code="body_too_large")
+
+
+def test_a_compressed_body_is_refused_by_its_encoding(http):
+    """A gzip body is not read as JSON that fails to parse: 415, saying to send it uncompressed."""
+    gzipped = gzip.compress(json.dumps(GOOD).encode())
+    answer = http.put("/v1/wells/x4", content=gzipped,
+                      headers={"content-type": "application/json", "content-encoding": "gzip"})
+    assert_error(answer, 415, "body", "unsupported_media_type")
+    assert "uncompressed" in answer.json()["error"]["message"]
+    assert_error(http.get("/v1/wells/x4"), 404, code="not_found")
 
 
 def test_oversize_chunked_body(http):
