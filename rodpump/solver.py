@@ -156,6 +156,7 @@ def gas_pressure(pressure):
 
 VAPOUR_PRESSURE = 2e4  # [Pa, absolute] a pounding barrel's void: water's vapour pressure near 60 C
 POUNDING_SUBMERGENCE = 10.0  # [m] liquid over the intake of a pumped-off, pounding well
+RELAXATION_ALIGNMENT = 0.9  # [-] cosine between consecutive strokes' changes of a geometric relaxation
 MINIMUM_LIFT_SHARE = 0.1  # [-] of a well's own lift p_d - p_s that a perturbed fluid level leaves
 VALVE_DISCHARGE_COEFFICIENT = 0.6  # sharp-edged orifice (Idelchik, Handbook of Hydraulic Resistance)
 
@@ -492,8 +493,10 @@ def simulate(
     ``perturbation`` gives each card its own operating point (default: the well as is).
     ``nodes`` [-] target number of rod segments; ``points`` [-] samples per returned card;
     strokes run until the load curve changes by less than ``tolerance`` times the buoyant rod
-    weight between consecutive strokes (at least ``min_strokes``, at most ``max_strokes``, four
-    more in a batch with a fluid pound).
+    weight between consecutive strokes and, where consecutive strokes change it alike (a slow
+    geometric relaxation, :data:`RELAXATION_ALIGNMENT`), until the change still to come is below
+    it too (at least ``min_strokes``, at most ``max_strokes``, four more in a batch with a fluid
+    pound).
     ``surface_trace`` [m]: a measured polished-rod position trace over one stroke at equal time
     steps, used instead of the unit's kinematics (scaled by the stroke perturbation).
     ``on_stroke(done, most)`` is called after each stroke (progress reporting).
@@ -561,6 +564,7 @@ def simulate(
     # ---- records of the current stroke (state after each step) ---------------------------
     load_rec = np.empty((steps, B))
     prev_load = np.full((steps, B), np.nan)
+    prev_step = np.full((steps, B), np.nan)  # the last stroke's change of the load curve [N]
     z_rec = np.empty((steps + 1, B))  # row 0: state at the stroke's start
     p_rec = np.empty((steps + 1, B))
     gas_rec = np.zeros((steps + 1, B))
@@ -570,6 +574,7 @@ def simulate(
     force = np.empty((M, B))
     strokes_done = np.zeros(B, dtype=int)
     change = np.full(B, np.inf)
+    drifting = np.zeros(B, dtype=bool)
     converged = np.zeros(B, dtype=bool)
     energy_damp = np.zeros(B)
     energy_friction = np.zeros(B)
@@ -712,11 +717,22 @@ def simulate(
                 liquid_rec[k + 1] = VL
         strokes_done += ~converged
         if stroke_index >= 1:
-            stroke_change = np.max(np.abs(load_rec - prev_load), axis=0) / np.maximum(full_weight, 1.0)
+            step = load_rec - prev_load
+            stroke_change = np.max(np.abs(step), axis=0) / np.maximum(full_weight, 1.0)
+            # A slow geometric relaxation (a leaking chamber's) changes the card the same way
+            # stroke after stroke, by a ratio r < 1: it passes a small change long before it
+            # settles, with r / (1 - r) of this change still to come. The time step's jitter
+            # about a settled card changes it differently each stroke: no such tail.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                aligned = np.sum(step * prev_step, axis=0) / np.sqrt(np.sum(step**2, axis=0) * np.sum(prev_step**2, axis=0))
+                ratio = stroke_change / change
+                tail = stroke_change * ratio / (1 - ratio)
+            drifting = np.where(converged, drifting, (aligned > RELAXATION_ALIGNMENT) & (ratio < 1) & (tail >= tolerance))
             change = np.where(converged, change, stroke_change)
+            prev_step[:] = step
         # Cards with stops, a sticking point or a pound get them after stroke 1: one stroke more.
         earliest = np.where(position_fault_card | pounding, max(min_strokes, 3), min_strokes)
-        converged = converged | ((stroke_index + 1 >= earliest) & (change < tolerance))
+        converged = converged | ((stroke_index + 1 >= earliest) & (change < tolerance) & ~drifting)
         if stroke_index == 0 and has_pound:
             supply = chamber.supply(np.ptp(z_rec, axis=0), f.liquid_supply)
             remaining = np.minimum(remaining, supply)

@@ -301,3 +301,19 @@ def test_a_tubing_leak_that_takes_all_the_lift_is_still_a_card(rp11l_well):
     r = simulate(shallow, faults)
     assert np.all(np.isfinite(r.load)) and np.all(np.isfinite(r.pump_load))
     assert r.liquid_rate[0] == 0.0 and r.converged[0]
+
+
+def test_a_slowly_relaxing_chamber_is_not_called_settled():
+    """A standing-valve leak's chamber relaxes slowly (seed well 6, severity 0.8: its card changes
+    the same way stroke after stroke, by a ratio of about 0.92): one stroke's change passes the
+    tolerance after nine strokes, 4 % of W_rf off the settled card. Its geometric tail does not,
+    so the card is not converged within the default strokes; given enough it is, within the
+    tolerance of the settled card."""
+    well = load_example("seed_well_06")
+    faults = fault_parameters(["standing_valve_leak"], 0.8, np.random.default_rng(0))
+    settled = simulate(well, faults, min_strokes=90, max_strokes=90)
+    short = simulate(well, faults)
+    assert not short.converged[0] and short.stroke_change[0] < 0.01
+    long = simulate(well, faults, max_strokes=90)
+    assert long.converged[0] and long.strokes[0] < 90
+    assert np.max(np.abs(long.load[0] - settled.load[0])) < 0.005 * well.buoyant_rod_weight
