@@ -81,6 +81,9 @@ HELD_AT_RANGE_END = {
 }
 PHYSICAL_LIMITS = {"gas_fraction": (0.0, 0.99)}
 MAX_REDRAWS = 5  # rounds of redrawing unconverged stress cards; still unconverged ones are dropped
+#: strokes a redrawn card may take: a leaking chamber that relaxes slowly settles in tens of
+#: strokes, and redrawn at the default eight it would be redrawn again and again, and dropped
+REDRAW_MAX_STROKES = 40
 
 
 def onnx_predict(store: ModelStore, name: str, position, load) -> np.ndarray:
@@ -150,15 +153,18 @@ def stressed_card_set(well: Well, per_condition: int, seed: int, *, error: dict 
                       spread: float = TEST_SPREAD) -> tuple[CardSet, dict]:
     """``simulated_card_set``'s steps (faults, perturbation, simulation, stuffing-box friction,
     measurement, preparation) with a choice of fault parameters, and with cards that did not
-    converge redrawn (same condition, new draws) up to :data:`MAX_REDRAWS` times, then dropped.
+    converge redrawn (same condition, new draws, up to :data:`REDRAW_MAX_STROKES` strokes) up to
+    :data:`MAX_REDRAWS` times, then dropped.
     Returns the cards and the counts of unconverged draws and of dropped cards."""
     rng = np.random.default_rng(seed)
     ids = np.array([c for c in CONDITION_IDS for _ in range(per_condition)])
     position = np.full((ids.size, 400), np.nan)
     load = np.full((ids.size, 400), np.nan)
     pending, unconverged = np.arange(ids.size), 0
-    for _ in range(1 + MAX_REDRAWS):
-        result = simulate(well, faults(list(ids[pending]), rng), perturbation(pending.size, rng, spread), points=400)
+    for redraw in range(1 + MAX_REDRAWS):
+        strokes = {"max_strokes": REDRAW_MAX_STROKES} if redraw else {}
+        result = simulate(well, faults(list(ids[pending]), rng), perturbation(pending.size, rng, spread), points=400,
+                          **strokes)
         done = pending[result.converged]
         position[done], load[done] = result.position[result.converged], result.load[result.converged]
         pending = pending[~result.converged]
