@@ -519,12 +519,12 @@ def relative_normalise(load: np.ndarray, static_load_min, fluid_load) -> np.ndar
 #: load unit other than the well's): a model reads such a card against the wrong stroke or static
 #: loads, so its answer is no diagnosis; the service answers it ``uncertain``.
 MISFIT_FLAGS = ("stroke_mismatch", "load_offset_suspected", "load_scale_suspected")
-#: How far below zero a card's lowest load may dip, as a share of its load range, before the
-#: card is taken as offset (card_qualities).
-NEGATIVE_LOAD_SHARE = 0.2
 #: Of those, the flags of loads absurd against the well's: such a card is no record of its
 #: operation (a calibration leaves it out).
 ABSURD_LOAD_FLAGS = ("load_offset_suspected", "load_scale_suspected")
+#: How far below zero a card's lowest load may dip, as a share of its load range, before the
+#: card is taken as offset (card_qualities).
+NEGATIVE_LOAD_SHARE = 0.2
 
 
 def card_qualities(cards: MeasuredCards, stroke_length: float | np.ndarray | None = None,

@@ -16,7 +16,7 @@ import numpy as np
 from .cards import MeasuredCards, prepare_cards
 from .conditions import CONDITION_IDS, FLEET_FAULT_RANGES, FaultParameters, fault_parameters
 from .solver import Perturbation, simulate
-from .wells import FLUID_DEFAULTS, StringAndPump, Well, string_and_pump
+from .wells import FLUID_DEFAULTS, StringAndPump, Well, buoyant_weight_per_length, string_and_pump
 
 #: Half-widths of the uniform perturbation of the operating point, as fractions of the well's
 #: value (Perturbation fields): speed and stroke as a controller varies them, submergence as the
@@ -385,7 +385,8 @@ def random_well(rng: np.random.Generator) -> Well:
         tapers = [(r["length_m"], np.pi * r["diameter_m"] ** 2 / 4, MATERIALS[r["material"]]) for r in rods]
         wave_speed = depth / sum(length / np.sqrt(m.youngs_modulus / m.density) for length, _, m in tapers)
         spm = 60 * _draw(rng, p["dimensionless_speed"]) * wave_speed / (4 * depth)
-        rod_weight = sum(length * area * (m.density - density) * GRAVITY for length, area, m in tapers)
+        rod_weight = sum(length * buoyant_weight_per_length(m.density, area, density, m.density)
+                         for length, area, m in tapers)
         lift = density * GRAVITY * (depth - submergence) + 0.5e6  # [Pa] with a typical tubing-head pressure
         area = _draw(rng, p["fluid_to_rod_weight"]) * rod_weight / lift
         plunger = float(bores[np.argmin(np.abs(np.pi * bores**2 / 4 - area))])

@@ -6,9 +6,10 @@ SPE-588-PA; Everitt & Jennings 1992, SPE-18189-PA)::
     rho A u_tt = d/dx(E A u_x) + rho A g (1 - rho_f / rho_s) - c rho A u_t
 
 (rho the rod's density with its couplings, rho_s its material's: the buoyant weight, physics.md's
-(rho - rho_f) A g where the two are one) with x and u measured downwards from the polished rod. It is discretised on a lumped-mass grid
-(segment tension ``EA (u_{i+1} - u_i) / dx``, node mass and buoyant weight half of each
-neighbouring segment), explicit central differences in time, damping at the central velocity.
+(rho - rho_f) A g where the two are one) with x and u measured downwards from the polished rod.
+It is discretised on a lumped-mass grid (segment tension ``EA (u_{i+1} - u_i) / dx``, node mass
+and buoyant weight half of each neighbouring segment), explicit central differences in time,
+damping at the central velocity.
 Each taper gets its own dx so that it runs near CFL 1 (``a dt / dx <= 1``).
 
 Surface boundary: the polished rod follows the unit's motion (seed Eq. 4). Pump boundary: the
@@ -291,7 +292,7 @@ def _rod_grid(well: Well, f: FaultParameters, pert: Perturbation, op: _Operating
     seg_taper = np.repeat(np.arange(len(well.rods)), n_taper)
     E = np.array([t.youngs_modulus for t in well.rods])[seg_taper][:, None]
     rho = np.array([t.density for t in well.rods])[seg_taper][:, None]
-    rho_solid = np.array([t.solid_density or t.density for t in well.rods])[seg_taper][:, None]
+    rho_solid = np.array([t.displacing_density for t in well.rods])[seg_taper][:, None]
     area = np.array([t.area for t in well.rods])[seg_taper][:, None]
     length = np.array([t.length for t in well.rods])[seg_taper][:, None]
     dx = length / n_taper[seg_taper][:, None] * pert.pump_depth[None, :]  # (M, B)

@@ -236,10 +236,15 @@ class RodTaper:
         """Longitudinal wave speed sqrt(E / rho) [m/s]."""
         return math.sqrt(self.youngs_modulus / self.density)
 
+    @property
+    def displacing_density(self) -> float:
+        """The density [kg/m3] that sets the liquid the taper displaces: its material's."""
+        return self.solid_density or self.density
+
     def buoyant_weight_per_length(self, fluid_density):
         """The taper's weight per length in a liquid of ``fluid_density`` [kg/m3] [N/m]
         (:func:`buoyant_weight_per_length`)."""
-        return buoyant_weight_per_length(self.density, self.area, fluid_density, self.solid_density or self.density)
+        return buoyant_weight_per_length(self.density, self.area, fluid_density, self.displacing_density)
 
 
 def buoyant_weight_per_length(density, area, fluid_density, solid_density):
