@@ -68,11 +68,16 @@ def register_well(redis: Redis, well_id: str, body: dict[str, Any]) -> tuple[dic
     return _out(stored), created
 
 
-def read_well(redis: Redis, well_id: str) -> dict:
+def registered_well(redis: Redis, well_id: str) -> store.StoredWell:
+    """The well as registered, else 404 ``not_found``."""
     stored = store.get_well(redis, well_id)
     if stored is None:
         raise NotFound("well", well_id)
-    return _out(stored)
+    return stored
+
+
+def read_well(redis: Redis, well_id: str) -> dict:
+    return _out(registered_well(redis, well_id))
 
 
 def list_wells(redis: Redis, offset: int, limit: int) -> dict:
@@ -93,16 +98,13 @@ def delete_well(redis: Redis, registry, settings: Settings, well_id: str) -> Non
 
 
 def delete_card(redis: Redis, well_id: str, card_id: str) -> None:
-    if store.get_well(redis, well_id) is None:
-        raise NotFound("well", well_id)
+    registered_well(redis, well_id)
     if not card_store.delete(redis, well_id, card_id):
         raise NotFound("card", f"{well_id}/{card_id}")
 
 
 def start_simulation(redis: Redis, settings: Settings, well_id: str, request: SimulationRequest, metrics) -> str:
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
+    stored = registered_well(redis, well_id)
     cards = len(request.conditions) * request.cards_per_condition
     if cards > settings.max_simulation_cards:
         raise ApiError(
@@ -168,9 +170,7 @@ def start_training(redis: Redis, settings: Settings, models, well_id: str, reque
     (job id, whether a new job was created). The job activates its model only if the well is
     still the one it was asked for and ``models`` (the model store) still has the version
     active that it has now."""
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
+    stored = registered_well(redis, well_id)
 
     def start(job_id: str) -> None:
         cards = calibration_cards(redis, well_id, settings.calibration_cards if request.calibrate else 0)
@@ -263,10 +263,7 @@ def model_versions(registry, redis: Redis, well_id: str) -> dict:
     listed as such, with what is wrong with it, so that one does not hide the others; and whether
     each was trained for the well as registered now (``for_registered_well``: false for one trained
     before a PUT replaced it, which cannot serve; None where its meta does not say)."""
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
-    digest = registered_digest(stored.well)
+    stored = registered_well(redis, well_id)
     versions = []
     for version in registry.store.versions(well_id):
         try:
@@ -277,7 +274,7 @@ def model_versions(registry, redis: Redis, well_id: str) -> dict:
         versions.append({
             "version": version,
             "damaged": damaged,
-            "for_registered_well": None if meta.get("well_digest") is None else meta["well_digest"] == digest,
+            "for_registered_well": trained_for(meta, stored.well),
             "created_at": iso_utc(meta.get("created_at")),
             "classifier": meta.get("classifier"),
             "feature_set": meta.get("feature_set"),
@@ -295,9 +292,7 @@ def activate_model(registry, redis: Redis, well_id: str, version: str) -> dict:
     trained on features this service no longer computes, or one trained for the well as it was
     registered before a ``PUT`` replaced it (its cards would go to the fleet model) is refused
     (409 with the reason), not made the version every card of the well then fails on or passes by."""
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
+    stored = registered_well(redis, well_id)
     if version not in registry.store.versions(well_id):
         raise NotFound("model version", f"{well_id}/{version}")
     try:
@@ -306,8 +301,7 @@ def activate_model(registry, redis: Redis, well_id: str, version: str) -> dict:
         if exc.status != 503 or exc.code == "model_store_unavailable":
             raise
         raise ApiError(409, exc.code, f"version: {exc.message}; not activated", "version") from None
-    trained_for = model.meta.get("well_digest")  # None: a model from before it was recorded
-    if trained_for is not None and trained_for != registered_digest(stored.well):
+    if trained_for(model.meta, stored.well) is False:
         raise ApiError(409, "model_for_replaced_well", f"version: {well_id}/{version} was trained for the well "
                        "as registered before it was replaced; not activated (train the well as it is now)", "version")
     registry.store.activate(well_id, version)
@@ -346,14 +340,20 @@ def _models(registry, keys, wells: dict) -> tuple[dict, set]:
     for well_id, described in keys:
         try:
             model = registry.fleet(described) if well_id is None else registry.for_well(well_id)
-            trained_for = model.meta.get("well_digest")  # None: a model from before it was recorded
-            if trained_for is not None and not model.fleet and trained_for != registered_digest(wells[well_id]):
+            if not model.fleet and trained_for(model.meta, wells[well_id]) is False:
                 model = registry.fleet(described=True, well_id=well_id)
                 outdated.add(well_id)
             models[well_id, described] = model
         except ApiError as exc:
             models[well_id, described] = exc
     return models, outdated
+
+
+def trained_for(meta: dict, well) -> bool | None:
+    """Whether the model of ``meta`` was trained for ``well`` as it is registered now (its
+    :func:`modelstore.well_digest`); None for a model from before that was recorded."""
+    digest = meta.get("well_digest")
+    return None if digest is None else digest == registered_digest(well)
 
 
 @lru_cache(maxsize=4096)
@@ -498,9 +498,7 @@ def start_production(redis, settings, well_id: str, card_id: str, metrics, field
     answered with that job: a client's retry, or a card posted again with ``?quantify=true``,
     queues no second inversion of the same card (one that failed, was stopped or has expired is
     run again)."""
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
+    stored = registered_well(redis, well_id)
     record = card_store.get(redis, well_id, card_id)
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
@@ -559,8 +557,7 @@ def _production(redis, record: dict) -> dict | None:
 
 
 def card_history(redis, well_id: str, offset: int, limit: int) -> dict:
-    if store.get_well(redis, well_id) is None:
-        raise NotFound("well", well_id)
+    registered_well(redis, well_id)
     records, total = card_store.page(redis, well_id, offset, limit)
     return {"items": [diagnosis.public(r, stored=True) for r in records], "total": total,
             "offset": offset, "limit": limit}
@@ -571,9 +568,7 @@ def card_detail(redis, well_id: str, card_id: str) -> dict:
     if record is None:
         raise NotFound("card", f"{well_id}/{card_id}")
     detail = diagnosis.shown(record, diagnosis.PRIVATE)
-    stored = store.get_well(redis, well_id)
-    if stored is None:
-        raise NotFound("well", well_id)
+    stored = registered_well(redis, well_id)
     detail["analysis"] = answered_analysis(record, stored.well)
     detail["production"] = _production(redis, record)
     return detail
